@@ -1,0 +1,268 @@
+"""
+Signed distance from points to a reference path (a 2-D polyline).
+
+The path error of the end effector is the signed minimum distance from the
+actual point to the reference *path* (not to the time-indexed set-point), so
+a pure timing lag along the path costs nothing. Positive means the point lies
+to the left of the direction of travel.
+"""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+__all__ = ['signed_path_distance', 'clean_polyline', 'is_closed_polyline']
+
+#: Relative gap (w.r.t. the bounding-box diagonal) under which the first and
+#: last vertex are considered the same point, i.e. the path is closed.
+CLOSED_RELATIVE_TOLERANCE = 1e-6
+
+#: Number of nearest vertices queried per point before the exactness check.
+NEAREST_VERTICES = 8
+
+
+def clean_polyline(polyline) -> np.ndarray:
+    """
+    Validate a polyline and drop consecutive duplicate vertices.
+
+    Parameters
+    ----------
+    polyline : array_like, shape (M, 2)
+        Vertices in travel order.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K, 2)
+        Vertices with zero-length segments removed (e.g. a trajectory holding
+        still at its end), ``K <= M``.
+
+    Raises
+    ------
+    ValueError
+        If the shape is wrong, values are non-finite, or fewer than two
+        distinct vertices remain.
+    """
+    vertices = np.asarray(polyline, dtype=float)
+    if vertices.ndim != 2 or vertices.shape[1] != 2:
+        raise ValueError(f'polyline must have shape (M, 2), got {vertices.shape}')
+    if not np.all(np.isfinite(vertices)):
+        raise ValueError('polyline contains non-finite values')
+    if vertices.shape[0] == 0:
+        raise ValueError('polyline is empty')
+    keep = np.ones(vertices.shape[0], dtype=bool)
+    keep[1:] = np.any(np.diff(vertices, axis=0) != 0.0, axis=1)
+    vertices = vertices[keep]
+    if vertices.shape[0] < 2:
+        raise ValueError('polyline needs at least two distinct vertices')
+    return vertices
+
+
+def is_closed_polyline(vertices: np.ndarray,
+                       relative_tolerance: float = CLOSED_RELATIVE_TOLERANCE) -> bool:
+    """
+    Tell whether the first and last vertex coincide (closed path).
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray, shape (M, 2)
+        Polyline vertices.
+    relative_tolerance : float, optional
+        Allowed gap relative to the bounding-box diagonal.
+
+    Returns
+    -------
+    bool
+        True if ``|v[0] - v[-1]| <= relative_tolerance * diagonal`` and the
+        path has at least three other vertices.
+    """
+    if vertices.shape[0] < 4:
+        return False
+    diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    gap = float(np.linalg.norm(vertices[0] - vertices[-1]))
+    return gap <= relative_tolerance * diagonal
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+class _Polyline:
+    """Segments, tangents and vertex pseudo-tangents of a cleaned polyline."""
+
+    def __init__(self, vertices: np.ndarray, closed: bool):
+        self.vertices = vertices
+        self.closed = closed
+        count = vertices.shape[0]
+        self.segment_count = count if closed else count - 1
+        starts = np.arange(self.segment_count)
+        self.segment_start = starts
+        self.segment_end = (starts + 1) % count
+        self.delta = vertices[self.segment_end] - vertices[self.segment_start]
+        self.length_sq = np.einsum('ij,ij->i', self.delta, self.delta)
+        lengths = np.sqrt(self.length_sq)
+        self.max_length = float(lengths.max())
+        unit_tangent = self.delta / lengths[:, None]
+        # At a vertex the foot is shared by two segments; the sum of their
+        # unit tangents (bisector direction) gives the correct side for any
+        # point whose nearest path point is that vertex.
+        vertex_tangent = np.zeros_like(vertices)
+        vertex_tangent[self.segment_start] += unit_tangent
+        vertex_tangent[self.segment_end] += unit_tangent
+        norms = np.linalg.norm(vertex_tangent, axis=1)
+        hairpin = norms < 1e-12
+        if np.any(hairpin):
+            # A 180-degree reversal has no meaningful side; use the outgoing
+            # (or, at the very end, incoming) segment.
+            outgoing = np.minimum(np.arange(count), self.segment_count - 1)
+            vertex_tangent[hairpin] = unit_tangent[outgoing[hairpin]]
+            norms[hairpin] = 1.0
+        self.vertex_tangent = vertex_tangent / norms[:, None]
+        self.unit_tangent = unit_tangent
+
+    def segments_at_vertices(self, vertex_index: np.ndarray) -> tuple:
+        """Return the two segment indices adjacent to each vertex and validity."""
+        before = vertex_index - 1
+        after = vertex_index.copy()
+        if self.closed:
+            before %= self.segment_count
+            return before, np.ones_like(before, bool), after, np.ones_like(after, bool)
+        return (before, before >= 0, np.minimum(after, self.segment_count - 1),
+                after < self.segment_count)
+
+    def distance_to_segments(self, points: np.ndarray, segment: np.ndarray):
+        """Unsigned distance, clamped parameter and foot for point/segment pairs."""
+        start = self.vertices[self.segment_start[segment]]
+        delta = self.delta[segment]
+        relative = points - start
+        parameter = np.einsum('...j,...j->...', relative, delta) / self.length_sq[segment]
+        parameter = np.clip(parameter, 0.0, 1.0)
+        foot = start + parameter[..., None] * delta
+        # Use the exact vertex when clamped so both adjacent segments agree.
+        at_end = parameter == 1.0
+        foot = np.where(at_end[..., None], self.vertices[self.segment_end[segment]], foot)
+        distance = np.linalg.norm(points - foot, axis=-1)
+        return distance, parameter, foot
+
+    def signed(self, points, segment, parameter, foot, distance) -> np.ndarray:
+        """Apply the left-positive sign convention to the chosen feet."""
+        tangent = self.unit_tangent[segment]
+        at_start = parameter <= 0.0
+        at_end = parameter >= 1.0
+        tangent = np.where(at_start[:, None],
+                           self.vertex_tangent[self.segment_start[segment]], tangent)
+        tangent = np.where(at_end[:, None],
+                           self.vertex_tangent[self.segment_end[segment]], tangent)
+        side = np.sign(_cross(tangent, points - foot))
+        return side * distance
+
+
+def signed_path_distance(points, polyline, closed=None) -> np.ndarray:
+    """
+    Signed minimum distance from points to a polyline.
+
+    Uses a k-d tree on the vertices: for every point the ``k = 8`` nearest
+    vertices are found and the segments adjacent to them are evaluated. The
+    result is then certified exact: any segment not evaluated has both end
+    vertices at least ``r_k`` away (``r_k`` = distance to the k-th nearest
+    vertex) and thus lies at least ``r_k - L_max / 2`` away. Points where
+    that bound does not beat the candidate distance are re-done with a
+    radius query covering every vertex that could belong to a closer segment.
+    Memory and time are about O((N + M) log M); no N x M matrix is built.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Query points (e.g. actual end-effector positions).
+    polyline : array_like, shape (M, 2)
+        Path vertices in the direction of travel. Consecutive duplicates are
+        dropped.
+    closed : bool or None, optional
+        Treat the polyline as a closed loop. ``None`` (default) detects it:
+        closed when the first and last vertex coincide within 1e-6 of the
+        bounding-box diagonal, in which case the last vertex is merged into
+        the first.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        Distance to the nearest point on the polyline, positive when the
+        point is to the left of the direction of travel, i.e. the sign of the
+        z-component of ``tangent x (point - foot)``. When the foot is a
+        vertex the bisector of the two adjacent segment tangents is used.
+    """
+    query = np.asarray(points, dtype=float)
+    if query.ndim != 2 or query.shape[1] != 2:
+        raise ValueError(f'points must have shape (N, 2), got {query.shape}')
+    if not np.all(np.isfinite(query)):
+        raise ValueError('points contain non-finite values')
+    vertices = clean_polyline(polyline)
+    if closed is None:
+        closed = is_closed_polyline(vertices)
+        if closed:
+            vertices = vertices[:-1]
+    elif closed and np.array_equal(vertices[0], vertices[-1]):
+        vertices = vertices[:-1]
+    if closed and vertices.shape[0] < 3:
+        raise ValueError('a closed polyline needs at least three distinct vertices')
+    path = _Polyline(vertices, bool(closed))
+    if query.shape[0] == 0:
+        return np.zeros(0)
+
+    tree = cKDTree(vertices)
+    k = min(NEAREST_VERTICES, vertices.shape[0])
+    vertex_distance, vertex_index = tree.query(query, k=k)
+    vertex_distance = vertex_distance.reshape(query.shape[0], k)
+    vertex_index = vertex_index.reshape(query.shape[0], k)
+
+    before, before_ok, after, after_ok = path.segments_at_vertices(vertex_index)
+    candidates = np.concatenate([before, after], axis=1)
+    valid = np.concatenate([before_ok, after_ok], axis=1)
+    distance, parameter, foot = path.distance_to_segments(query[:, None, :], candidates)
+    distance = np.where(valid, distance, np.inf)
+    best = np.argmin(distance, axis=1)
+    rows = np.arange(query.shape[0])
+    best_segment = candidates[rows, best]
+    best_distance = distance[rows, best]
+    best_parameter = parameter[rows, best]
+    best_foot = foot[rows, best]
+
+    # Exactness certificate (see docstring); exhaustive when k covers all.
+    if k < vertices.shape[0]:
+        uncertain = best_distance > vertex_distance[:, -1] - 0.5 * path.max_length
+        if np.any(uncertain):
+            _refine(tree, path, query, np.flatnonzero(uncertain), best_segment,
+                    best_distance, best_parameter, best_foot)
+    return path.signed(query, best_segment, best_parameter, best_foot, best_distance)
+
+
+def _refine(tree, path, query, point_ids, best_segment, best_distance,
+            best_parameter, best_foot) -> None:
+    """Exact search for uncertain points via a radius query (in place)."""
+    # A segment closer than d has a point within d, hence an end vertex
+    # within d + L/2 of the query point.
+    scale = max(1.0, float(np.abs(path.vertices).max()))
+    radius = best_distance[point_ids] + 0.5 * path.max_length + 1e-9 * scale
+    neighbour_lists = tree.query_ball_point(query[point_ids], r=radius)
+    counts = np.fromiter((len(n) for n in neighbour_lists), dtype=int,
+                         count=len(point_ids))
+    if counts.sum() == 0:
+        return
+    owner = np.repeat(point_ids, counts)
+    vertex_index = np.fromiter((v for n in neighbour_lists for v in n), dtype=int,
+                               count=int(counts.sum()))
+    before, before_ok, after, after_ok = path.segments_at_vertices(vertex_index)
+    owner = np.concatenate([owner[before_ok], owner[after_ok]])
+    segment = np.concatenate([before[before_ok], after[after_ok]])
+    distance, parameter, foot = path.distance_to_segments(query[owner], segment)
+    # Per owner, keep the smallest distance: sort by (owner, distance).
+    order = np.lexsort((distance, owner))
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = owner[order][1:] != owner[order][:-1]
+    chosen = order[first]
+    ids = owner[chosen]
+    better = distance[chosen] < best_distance[ids]
+    ids = ids[better]
+    chosen = chosen[better]
+    best_segment[ids] = segment[chosen]
+    best_distance[ids] = distance[chosen]
+    best_parameter[ids] = parameter[chosen]
+    best_foot[ids] = foot[chosen]

@@ -1,0 +1,595 @@
+"""
+Two-flywheel test rig: ROS-free plant model.
+
+Two DC motors in torque mode drive two flywheels through Harmonic Drives
+(ratio 100). An extension spring between pins on the flywheels couples the
+joints. Per joint ``i`` (flywheel side, SI units)::
+
+    J_i * dd(theta_i) = u_i + tau_spring_i(theta) - g_i(d(theta_i))
+
+with ``tau_spring = -grad V``, ``V = k/2 * (l - l0)**2`` and ``g`` the
+Coulomb + Stribeck + viscous friction. The applied torque ``u`` is the
+command after the drive limits, held constant over one sample (zero-order
+hold). Sensors: quantized encoder, noisy tachometer and the drive's torque
+test point behind a first-order 100 Hz low-pass.
+
+See ``docs/flywheel_rig.md`` for the model, the geometry and the reasons
+behind every nominal parameter value.
+"""
+
+from dataclasses import asdict, dataclass, fields
+import math
+
+import numpy as np
+import yaml
+
+_PAIR_FIELDS = (
+    'inertia', 'coulomb', 'static', 'stribeck_velocity', 'viscous',
+    'torque_limit', 'no_load_speed',
+)
+_BOOL_FIELDS = ('coupled', 'friction')
+_INT_FIELDS = ('integration_substeps', 'seed')
+
+
+def _is_real_number(value):
+    # bool is an int subclass; a True where a length is expected is a config error.
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_))
+
+
+@dataclass(frozen=True)
+class FlywheelRigParams:
+    """
+    Physical parameters of the two-flywheel rig.
+
+    The defaults are the documented nominal rig (``docs/flywheel_rig.md``).
+    Pair-valued fields are ``(joint1, joint2)`` and are normalised to tuples
+    of floats, so values read from YAML/ROS lists compare equal to defaults.
+
+    Parameters
+    ----------
+    inertia : tuple of float
+        Flywheel inertias ``(J1, J2)`` in kg m^2, > 0.
+    coupled : bool
+        Whether the spring is attached.
+    spring_stiffness : float
+        Spring stiffness ``k`` in N/m, >= 0.
+    pin_radius : float
+        Radius ``r`` of the spring pins on the flywheels in m, > 0.
+    centre_distance : float
+        Distance ``d`` between the flywheel centres in m, > 2 r.
+    rest_length : float
+        Spring rest length ``l0`` in m, 0 <= l0 < d - 2 r (always in tension).
+    friction : bool
+        Whether friction acts.
+    coulomb : tuple of float
+        Coulomb friction torques ``Tc`` in N m, >= 0.
+    static : tuple of float
+        Breakaway friction torques ``Ts`` in N m, >= Tc.
+    stribeck_velocity : tuple of float
+        Stribeck velocities ``vs`` in rad/s, > 0.
+    viscous : tuple of float
+        Viscous coefficients ``b`` in N m s/rad, >= 0.
+    friction_smoothing_velocity : float
+        Velocity ``v_eps`` of the tanh sign smoothing in rad/s, > 0.
+    torque_limit : tuple of float
+        Peak drive torques (flywheel side) in N m, > 0.
+    no_load_speed : tuple of float
+        Speeds at which the drive torque in the direction of motion reaches
+        zero, in rad/s, > 0.
+    encoder_step : float
+        Encoder quantization step in rad, > 0.
+    tacho_noise_std : float
+        Standard deviation of the tachometer noise in rad/s, >= 0.
+    torque_filter_cutoff : float
+        Cut-off of the torque test-point low-pass in Hz, > 0.
+    integration_substeps : int
+        RK4 substeps per sample, >= 1.
+    seed : int
+        Seed of the tachometer noise generator, >= 0.
+
+    """
+
+    inertia: tuple = (0.2, 0.08)
+    coupled: bool = True
+    spring_stiffness: float = 25.0
+    pin_radius: float = 0.05
+    centre_distance: float = 0.3
+    rest_length: float = 0.15
+    friction: bool = True
+    coulomb: tuple = (0.12, 0.06)
+    static: tuple = (0.16, 0.08)
+    stribeck_velocity: tuple = (0.05, 0.05)
+    viscous: tuple = (0.04, 0.02)
+    friction_smoothing_velocity: float = 1e-3
+    torque_limit: tuple = (8.0, 5.0)
+    no_load_speed: tuple = (2.5, 2.5)
+    encoder_step: float = math.pi * 1e-5
+    tacho_noise_std: float = 1e-3
+    torque_filter_cutoff: float = 100.0
+    integration_substeps: int = 10
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in _BOOL_FIELDS:
+            value = getattr(self, name)
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f'{name} must be a bool (got {value!r})')
+            object.__setattr__(self, name, bool(value))
+        for name in _INT_FIELDS:
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(
+                    value, (int, np.integer)):
+                raise ValueError(f'{name} must be an int (got {value!r})')
+            object.__setattr__(self, name, int(value))
+        for name in _PAIR_FIELDS:
+            value = getattr(self, name)
+            if isinstance(value, (str, bytes)) or not hasattr(value, '__len__') \
+                    or len(value) != 2 or not all(_is_real_number(v) for v in value):
+                raise ValueError(
+                    f'{name} must be a pair of numbers (joint1, joint2) (got {value!r})')
+            pair = (float(value[0]), float(value[1]))
+            if not all(math.isfinite(v) for v in pair):
+                raise ValueError(f'{name} must be finite (got {value!r})')
+            object.__setattr__(self, name, pair)
+        for f in fields(self):
+            if f.name in _PAIR_FIELDS + _BOOL_FIELDS + _INT_FIELDS:
+                continue
+            value = getattr(self, f.name)
+            if not _is_real_number(value) or not math.isfinite(float(value)):
+                raise ValueError(f'{f.name} must be a finite number (got {value!r})')
+            object.__setattr__(self, f.name, float(value))
+        self._validate_ranges()
+
+    def _validate_ranges(self):
+        def check(name, ok, allowed):
+            if not ok:
+                raise ValueError(f'{name} must be {allowed} (got {getattr(self, name)!r})')
+
+        check('inertia', min(self.inertia) > 0.0, '> 0')
+        check('spring_stiffness', self.spring_stiffness >= 0.0, '>= 0')
+        check('pin_radius', self.pin_radius > 0.0, '> 0')
+        check('centre_distance', self.centre_distance > 2.0 * self.pin_radius,
+              f'> 2 * pin_radius = {2.0 * self.pin_radius!r}')
+        check('rest_length',
+              0.0 <= self.rest_length < self.centre_distance - 2.0 * self.pin_radius,
+              '>= 0 and < centre_distance - 2 * pin_radius = '
+              f'{self.centre_distance - 2.0 * self.pin_radius!r} (spring always in tension)')
+        check('coulomb', min(self.coulomb) >= 0.0, '>= 0')
+        check('static', all(s >= c for s, c in zip(self.static, self.coulomb)),
+              f'>= coulomb {self.coulomb!r} per joint')
+        check('stribeck_velocity', min(self.stribeck_velocity) > 0.0, '> 0')
+        check('viscous', min(self.viscous) >= 0.0, '>= 0')
+        check('friction_smoothing_velocity', self.friction_smoothing_velocity > 0.0, '> 0')
+        check('torque_limit', min(self.torque_limit) > 0.0, '> 0')
+        check('no_load_speed', min(self.no_load_speed) > 0.0, '> 0')
+        check('encoder_step', self.encoder_step > 0.0, '> 0')
+        check('tacho_noise_std', self.tacho_noise_std >= 0.0, '>= 0')
+        check('torque_filter_cutoff', self.torque_filter_cutoff > 0.0, '> 0')
+        check('integration_substeps', self.integration_substeps >= 1, '>= 1')
+        check('seed', self.seed >= 0, '>= 0')
+
+    @classmethod
+    def from_dict(cls, d):
+        """
+        Build parameters from a mapping of field names to values.
+
+        Parameters
+        ----------
+        d : dict
+            Field names to values; lists are accepted for pair fields and
+            missing fields take the nominal default.
+
+        Returns
+        -------
+        FlywheelRigParams
+            The validated parameters.
+
+        Raises
+        ------
+        ValueError
+            On unknown keys or invalid values.
+
+        """
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f'unknown FlywheelRigParams keys: {unknown}')
+        kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+        return cls(**kwargs)
+
+    def to_dict(self):
+        """
+        Return the parameters as a plain dict (pairs as lists, YAML/ROS friendly).
+
+        Returns
+        -------
+        dict
+            Field names to values; ``from_dict(p.to_dict()) == p``.
+
+        """
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_yaml(cls, path):
+        """
+        Read ``plant_simulator.ros__parameters.rig`` from a ROS 2 params file.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Path of the YAML parameters file.
+
+        Returns
+        -------
+        FlywheelRigParams
+            The validated parameters.
+
+        """
+        with open(path, 'r', encoding='utf-8') as stream:
+            document = yaml.safe_load(stream)
+        try:
+            rig = document['plant_simulator']['ros__parameters']['rig']
+        except (KeyError, TypeError) as err:
+            raise ValueError(
+                f'{path}: missing plant_simulator.ros__parameters.rig mapping') from err
+        if not isinstance(rig, dict):
+            raise ValueError(f'{path}: plant_simulator.ros__parameters.rig must be a mapping')
+        return cls.from_dict(rig)
+
+
+@dataclass
+class RigMeasurement:
+    """
+    One sample of the rig's sensors.
+
+    Parameters
+    ----------
+    position : numpy.ndarray
+        Encoder reading (2,), rad: ``encoder_step * round(theta / encoder_step)``.
+    velocity : numpy.ndarray
+        Tachometer reading (2,), rad/s: true velocity plus seeded Gaussian noise.
+    effort : numpy.ndarray
+        Torque test point (2,), N m, after the first-order low-pass.
+
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+class FlywheelRig:
+    """
+    Sampled simulation of the two-flywheel rig.
+
+    Parameters
+    ----------
+    params : FlywheelRigParams
+        Physical parameters.
+    sample_time : float
+        Control sample time in s (> 0); torque is held over one sample.
+    initial_position : array_like
+        Initial flywheel angles (2,), rad.
+    initial_velocity : array_like
+        Initial flywheel velocities (2,), rad/s.
+
+    """
+
+    joint_names = ('joint1', 'joint2')
+
+    def __init__(self, params, sample_time, initial_position=(0.0, 0.0),
+                 initial_velocity=(0.0, 0.0)):
+        if not isinstance(params, FlywheelRigParams):
+            raise ValueError(f'params must be a FlywheelRigParams (got {type(params).__name__})')
+        if not _is_real_number(sample_time) or not math.isfinite(sample_time) \
+                or sample_time <= 0.0:
+            raise ValueError(f'sample_time must be > 0 (got {sample_time!r})')
+        self._params = params
+        self._sample_time = float(sample_time)
+        p = params
+        # Cache scalars as plain floats: the RK4 inner loop avoids numpy overhead.
+        self._inv_inertia = (1.0 / p.inertia[0], 1.0 / p.inertia[1])
+        self._spring_on = p.coupled and p.spring_stiffness > 0.0
+        self._k = p.spring_stiffness
+        self._r = p.pin_radius
+        self._d = p.centre_distance
+        self._l0 = p.rest_length
+        self._friction_on = p.friction
+        self._tc = p.coulomb
+        self._ts_minus_tc = (p.static[0] - p.coulomb[0], p.static[1] - p.coulomb[1])
+        self._inv_vs = (1.0 / p.stribeck_velocity[0], 1.0 / p.stribeck_velocity[1])
+        self._b = p.viscous
+        self._inv_veps = 1.0 / p.friction_smoothing_velocity
+        self._filter_gain = 1.0 - math.exp(
+            -2.0 * math.pi * p.torque_filter_cutoff * self._sample_time)
+        self._h = self._sample_time / p.integration_substeps
+        self.reset(initial_position, initial_velocity)
+
+    # ------------------------------------------------------------------ state
+    def reset(self, initial_position=(0.0, 0.0), initial_velocity=(0.0, 0.0)):
+        """
+        Reset state, sample counter, torque filter (to 0) and noise RNG (to seed).
+
+        Parameters
+        ----------
+        initial_position : array_like
+            Flywheel angles (2,), rad.
+        initial_velocity : array_like
+            Flywheel velocities (2,), rad/s.
+
+        """
+        q = self._finite_pair(initial_position, 'initial_position')
+        v = self._finite_pair(initial_velocity, 'initial_velocity')
+        self._q1, self._q2 = q
+        self._v1, self._v2 = v
+        self._k_sample = 0
+        self._applied = np.zeros(2)
+        self._effort = np.zeros(2)
+        self._rng = np.random.default_rng(self._params.seed)
+        self._draw_tacho_noise()
+
+    @staticmethod
+    def _finite_pair(value, name):
+        arr = np.asarray(value, dtype=float)
+        if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f'{name} must be 2 finite numbers (got {value!r})')
+        return float(arr[0]), float(arr[1])
+
+    def _draw_tacho_noise(self):
+        # Drawn once per sample so that measure() is a pure function of the state.
+        if self._params.tacho_noise_std > 0.0:
+            self._tacho_noise = self._params.tacho_noise_std * self._rng.standard_normal(2)
+        else:
+            self._tacho_noise = np.zeros(2)
+
+    @property
+    def params(self):
+        """FlywheelRigParams: the rig parameters."""
+        return self._params
+
+    @property
+    def sample_time(self):
+        """float: control sample time, s."""
+        return self._sample_time
+
+    @property
+    def time(self):
+        """float: simulated time ``k * sample_time``, s."""
+        return self._k_sample * self._sample_time
+
+    @property
+    def position(self):
+        """numpy.ndarray: true flywheel angles (2,), rad (a copy)."""
+        return np.array((self._q1, self._q2))
+
+    @property
+    def velocity(self):
+        """numpy.ndarray: true flywheel velocities (2,), rad/s (a copy)."""
+        return np.array((self._v1, self._v2))
+
+    @property
+    def applied_torque(self):
+        """numpy.ndarray: torque applied during the last sample (2,), N m (a copy)."""
+        return self._applied.copy()
+
+    # --------------------------------------------------------------- physics
+    def _spring_scalar(self, q1, q2):
+        """Return ``(V, tau1, tau2)`` for the coupled spring (plain floats)."""
+        r, d = self._r, self._d
+        s1, c1 = math.sin(q1), math.cos(q1)
+        s2, c2 = math.sin(q2), math.cos(q2)
+        dx = d + r * (c2 - c1)
+        dy = r * (s2 - s1)
+        length = math.sqrt(dx * dx + dy * dy)  # >= d - 2r > 0 by validation
+        stretch = length - self._l0
+        s12 = math.sin(q1 - q2)
+        # dl/dq1 = (d r sin q1 + r^2 sin(q1 - q2)) / l ; dl/dq2 = (-d r sin q2 - r^2 sin(q1 - q2)) / l
+        scale = -self._k * stretch / length
+        tau1 = scale * (d * r * s1 + r * r * s12)
+        tau2 = scale * (-d * r * s2 - r * r * s12)
+        return 0.5 * self._k * stretch * stretch, tau1, tau2
+
+    def _friction_scalar(self, v, i):
+        x = v * self._inv_vs[i]
+        return ((self._tc[i] + self._ts_minus_tc[i] * math.exp(-x * x))
+                * math.tanh(v * self._inv_veps) + self._b[i] * v)
+
+    def spring_potential(self, position):
+        """
+        Spring potential energy ``V = k/2 (l - l0)^2``.
+
+        Parameters
+        ----------
+        position : array_like
+            Flywheel angles (2,), rad.
+
+        Returns
+        -------
+        float
+            Potential energy in J; 0 when not coupled.
+
+        """
+        if not self._spring_on:
+            return 0.0
+        q1, q2 = self._finite_pair(position, 'position')
+        return self._spring_scalar(q1, q2)[0]
+
+    def spring_torque(self, position):
+        """
+        Spring generalized force ``-grad V`` on the two joints.
+
+        Parameters
+        ----------
+        position : array_like
+            Flywheel angles (2,), rad.
+
+        Returns
+        -------
+        numpy.ndarray
+            Torques (2,), N m; zeros when not coupled.
+
+        """
+        if not self._spring_on:
+            return np.zeros(2)
+        q1, q2 = self._finite_pair(position, 'position')
+        _, tau1, tau2 = self._spring_scalar(q1, q2)
+        return np.array((tau1, tau2))
+
+    def friction_torque(self, velocity):
+        """
+        Friction torque ``g(v)``; it resists motion and enters the dynamics as ``-g``.
+
+        Parameters
+        ----------
+        velocity : array_like
+            Flywheel velocities (2,), rad/s.
+
+        Returns
+        -------
+        numpy.ndarray
+            Friction torques (2,), N m, same sign as ``velocity``; zeros when off.
+
+        """
+        if not self._friction_on:
+            return np.zeros(2)
+        v1, v2 = self._finite_pair(velocity, 'velocity')
+        return np.array((self._friction_scalar(v1, 0), self._friction_scalar(v2, 1)))
+
+    def limit_torque(self, command, velocity):
+        """
+        Apply the drive limits to a torque command.
+
+        ``|u| <= torque_limit``; torque in the direction of motion is further
+        limited to ``torque_limit * max(0, 1 - |v| / no_load_speed)``. Braking
+        torque is limited by ``torque_limit`` only.
+
+        Parameters
+        ----------
+        command : array_like
+            Commanded torques (2,), N m.
+        velocity : array_like
+            Flywheel velocities (2,), rad/s, at which the limit is evaluated.
+
+        Returns
+        -------
+        numpy.ndarray
+            Applicable torques (2,), N m.
+
+        """
+        u = self._finite_pair(command, 'command')
+        v = self._finite_pair(velocity, 'velocity')
+        return np.array(self._limit_scalar(u, v))
+
+    def _limit_scalar(self, u, v):
+        out = [0.0, 0.0]
+        for i in range(2):
+            limit = self._params.torque_limit[i]
+            ui = min(max(u[i], -limit), limit)
+            if ui * v[i] > 0.0:
+                available = limit * max(0.0, 1.0 - abs(v[i]) / self._params.no_load_speed[i])
+                ui = math.copysign(min(abs(ui), available), ui)
+            out[i] = ui
+        return out
+
+    def _acceleration(self, q1, q2, v1, v2, u1, u2):
+        a1, a2 = u1, u2
+        if self._spring_on:
+            _, t1, t2 = self._spring_scalar(q1, q2)
+            a1 += t1
+            a2 += t2
+        if self._friction_on:
+            a1 -= self._friction_scalar(v1, 0)
+            a2 -= self._friction_scalar(v2, 1)
+        return a1 * self._inv_inertia[0], a2 * self._inv_inertia[1]
+
+    def step(self, command):
+        """
+        Advance the rig by one sample with the (limited) command held constant.
+
+        Parameters
+        ----------
+        command : array_like
+            Commanded torques (2,), N m; must be finite.
+
+        Raises
+        ------
+        ValueError
+            If ``command`` is not two finite numbers.
+
+        """
+        u_cmd = self._finite_pair(command, 'command')
+        # Speed-dependent limit evaluated once at the start of the sample (ZOH).
+        u1, u2 = self._limit_scalar(u_cmd, (self._v1, self._v2))
+        q1, q2, v1, v2 = self._q1, self._q2, self._v1, self._v2
+        h = self._h
+        half = 0.5 * h
+        acc = self._acceleration
+        for _ in range(self._params.integration_substeps):
+            a1k1, a2k1 = acc(q1, q2, v1, v2, u1, u2)
+            q1b, q2b = q1 + half * v1, q2 + half * v2
+            v1b, v2b = v1 + half * a1k1, v2 + half * a2k1
+            a1k2, a2k2 = acc(q1b, q2b, v1b, v2b, u1, u2)
+            q1c, q2c = q1 + half * v1b, q2 + half * v2b
+            v1c, v2c = v1 + half * a1k2, v2 + half * a2k2
+            a1k3, a2k3 = acc(q1c, q2c, v1c, v2c, u1, u2)
+            q1d, q2d = q1 + h * v1c, q2 + h * v2c
+            v1d, v2d = v1 + h * a1k3, v2 + h * a2k3
+            a1k4, a2k4 = acc(q1d, q2d, v1d, v2d, u1, u2)
+            q1 += h / 6.0 * (v1 + 2.0 * v1b + 2.0 * v1c + v1d)
+            q2 += h / 6.0 * (v2 + 2.0 * v2b + 2.0 * v2c + v2d)
+            v1 += h / 6.0 * (a1k1 + 2.0 * a1k2 + 2.0 * a1k3 + a1k4)
+            v2 += h / 6.0 * (a2k1 + 2.0 * a2k2 + 2.0 * a2k3 + a2k4)
+        self._q1, self._q2, self._v1, self._v2 = q1, q2, v1, v2
+        self._applied[0] = u1
+        self._applied[1] = u2
+        # Exact discretization of the first-order test-point low-pass (input held).
+        self._effort += self._filter_gain * (self._applied - self._effort)
+        self._draw_tacho_noise()
+        self._k_sample += 1
+
+    # --------------------------------------------------------------- sensors
+    def measure(self):
+        """
+        Read the sensors; a pure function of the current state.
+
+        Returns
+        -------
+        RigMeasurement
+            Encoder angles (rounded to the nearest step with ``numpy.round``),
+            tachometer velocities and the filtered torque test point.
+
+        """
+        step = self._params.encoder_step
+        counts = np.round(np.array((self._q1, self._q2)) / step)
+        return RigMeasurement(
+            position=counts * step,
+            velocity=np.array((self._v1, self._v2)) + self._tacho_noise,
+            effort=self._effort.copy(),
+        )
+
+    # ---------------------------------------------------------------- energy
+    def kinetic_energy(self):
+        """
+        Kinetic energy of the two flywheels.
+
+        Returns
+        -------
+        float
+            ``sum(J_i v_i^2) / 2`` in J.
+
+        """
+        j1, j2 = self._params.inertia
+        return 0.5 * (j1 * self._v1 * self._v1 + j2 * self._v2 * self._v2)
+
+    def total_energy(self):
+        """
+        Kinetic plus spring potential energy.
+
+        Returns
+        -------
+        float
+            Energy in J.
+
+        """
+        return self.kinetic_energy() + self.spring_potential((self._q1, self._q2))

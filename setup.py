@@ -1,0 +1,37 @@
+"""Install the flexarm_control ament_python package (flexarm_control and flexarm_plants)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'flexarm_control'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(include=['flexarm_control', 'flexarm_control.*',
+                                    'flexarm_plants', 'flexarm_plants.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='flexarm developers',
+    maintainer_email='flexarm@example.com',
+    description='Decentralized joint control of flexible and coupled mechanisms.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'plant_simulator = flexarm_plants.nodes.plant_simulator:main',
+            'joint_controller = flexarm_control.nodes.joint_controller:main',
+            'trajectory_publisher = flexarm_control.nodes.trajectory_publisher:main',
+            'bag_recorder = flexarm_control.nodes.bag_recorder:main',
+            'evaluator = flexarm_control.nodes.evaluator:main',
+            'flexarm = flexarm_control.cli:main',
+        ],
+    },
+)
