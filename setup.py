@@ -23,7 +23,6 @@ setup(
     maintainer_email='flexarm@example.com',
     description='Decentralized joint control of flexible and coupled mechanisms.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'plant_simulator = flexarm_plants.nodes.plant_simulator:main',

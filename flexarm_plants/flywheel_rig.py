@@ -384,7 +384,8 @@ class FlywheelRig:
         length = math.sqrt(dx * dx + dy * dy)  # >= d - 2r > 0 by validation
         stretch = length - self._l0
         s12 = math.sin(q1 - q2)
-        # dl/dq1 = (d r sin q1 + r^2 sin(q1 - q2)) / l ; dl/dq2 = (-d r sin q2 - r^2 sin(q1 - q2)) / l
+        # dl/dq1 = (d r sin q1 + r^2 sin(q1 - q2)) / l
+        # dl/dq2 = (-d r sin q2 - r^2 sin(q1 - q2)) / l
         scale = -self._k * stretch / length
         tau1 = scale * (d * r * s1 + r * r * s12)
         tau2 = scale * (-d * r * s2 - r * r * s12)

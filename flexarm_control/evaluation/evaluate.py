@@ -53,10 +53,11 @@ class EvaluationResult:
         Time stamps of the evaluation window (for plotting; not compared).
     error_series : dict of str to numpy.ndarray
         Error time series in the units of ``signals`` (for plotting).
+
     """
 
-    signals: dict
-    chattering: dict
+    signals: dict[str, ErrorStats]
+    chattering: dict[str, float]
     chattering_unit: str
     chattering_cutoff_hz: float
     samples: int
@@ -74,6 +75,7 @@ class EvaluationResult:
             ``{signal: {"max", "rms", "ei", "unit", "mean", "std"}, ...,
             "chattering_index": {joint: value, ..., "unit": ...,
             "cutoff_hz": ...}}``.
+
         """
         summary = {}
         for name, stats in self.signals.items():
@@ -103,6 +105,7 @@ def error_in_steps(error, step: float = ENCODER_STEP_RAD) -> np.ndarray:
     -------
     numpy.ndarray
         ``error / step`` (float, not rounded).
+
     """
     if not (math.isfinite(step) and step > 0.0):
         raise ValueError(f'step must be positive and finite, got {step!r}')
@@ -167,6 +170,7 @@ def tracking_errors(times, joint_names: Sequence[str], measured_position,
         Unit of every error signal.
     mask : numpy.ndarray of bool, shape (N,)
         Samples inside the window.
+
     """
     time_array = np.asarray(times, dtype=float).ravel()
     if time_array.size == 0:
@@ -238,6 +242,7 @@ def evaluate_tracking(times, joint_names: Sequence[str], measured_position,
     EvaluationResult
         Statistics per signal (population std, ``ddof=0``) and chattering
         index per joint.
+
     """
     window_times, errors, units, mask = tracking_errors(
         times, joint_names, measured_position, reference_position,

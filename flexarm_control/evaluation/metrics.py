@@ -41,6 +41,7 @@ class ErrorStats:
         Unit of all the values above (after scaling).
     samples : int
         Number of samples used.
+
     """
 
     max: float
@@ -59,6 +60,7 @@ class ErrorStats:
         -------
         dict
             Keys ``max, rms, ei, mean, std, unit, samples``.
+
         """
         return {
             'max': self.max,
@@ -106,6 +108,7 @@ def error_statistics(error, unit: str, scale: float = 1.0) -> ErrorStats:
     ------
     ValueError
         If ``error`` is empty or contains NaN/inf, or ``scale`` is not finite.
+
     """
     if not math.isfinite(scale):
         raise ValueError(f'scale must be finite, got {scale!r}')
@@ -167,6 +170,7 @@ def chattering_index(signal, sample_time: float, cutoff_hz: float = 20.0,
     ValueError
         On invalid sample time, cut-off at/above Nyquist, non-finite data, or
         a signal too short for ``sosfiltfilt``'s edge padding.
+
     """
     samples = _finite_1d(signal, 'signal')
     if not (math.isfinite(sample_time) and sample_time > 0.0):

@@ -40,6 +40,7 @@ def clean_polyline(polyline) -> np.ndarray:
     ValueError
         If the shape is wrong, values are non-finite, or fewer than two
         distinct vertices remain.
+
     """
     vertices = np.asarray(polyline, dtype=float)
     if vertices.ndim != 2 or vertices.shape[1] != 2:
@@ -73,6 +74,7 @@ def is_closed_polyline(vertices: np.ndarray,
     bool
         True if ``|v[0] - v[-1]| <= relative_tolerance * diagonal`` and the
         path has at least three other vertices.
+
     """
     if vertices.shape[0] < 4:
         return False
@@ -188,6 +190,7 @@ def signed_path_distance(points, polyline, closed=None) -> np.ndarray:
         point is to the left of the direction of travel, i.e. the sign of the
         z-component of ``tangent x (point - foot)``. When the foot is a
         vertex the bisector of the two adjacent segment tangents is used.
+
     """
     query = np.asarray(points, dtype=float)
     if query.ndim != 2 or query.shape[1] != 2:
@@ -250,15 +253,26 @@ def _refine(tree, path, query, point_ids, best_segment, best_distance,
     vertex_index = np.fromiter((v for n in neighbour_lists for v in n), dtype=int,
                                count=int(counts.sum()))
     before, before_ok, after, after_ok = path.segments_at_vertices(vertex_index)
-    owner = np.concatenate([owner[before_ok], owner[after_ok]])
-    segment = np.concatenate([before[before_ok], after[after_ok]])
-    distance, parameter, foot = path.distance_to_segments(query[owner], segment)
-    # Per owner, keep the smallest distance: sort by (owner, distance).
-    order = np.lexsort((distance, owner))
-    first = np.ones(order.size, dtype=bool)
-    first[1:] = owner[order][1:] != owner[order][:-1]
-    chosen = order[first]
-    ids = owner[chosen]
+    # Both segments adjacent to each vertex as two columns; owner stays sorted
+    # (np.repeat of increasing ids), so per-point minima come from reduceat.
+    pair_segment = np.column_stack([before, after])
+    distance, parameter, foot = path.distance_to_segments(query[owner][:, None, :],
+                                                          pair_segment)
+    distance = np.where(np.column_stack([before_ok, after_ok]), distance, np.inf)
+    column = np.argmin(distance, axis=1)
+    pair_rows = np.arange(owner.size)
+    distance = distance[pair_rows, column]
+    segment = pair_segment[pair_rows, column]
+    parameter = parameter[pair_rows, column]
+    foot = foot[pair_rows, column]
+    group_start = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+    group_min = np.minimum.reduceat(distance, group_start)
+    group_size = np.diff(np.r_[group_start, owner.size])
+    is_min = distance == np.repeat(group_min, group_size)
+    # First index attaining the minimum in each group.
+    candidate = np.where(is_min, pair_rows, owner.size)
+    chosen = np.minimum.reduceat(candidate, group_start)
+    ids = owner[group_start]
     better = distance[chosen] < best_distance[ids]
     ids = ids[better]
     chosen = chosen[better]

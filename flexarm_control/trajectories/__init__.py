@@ -9,6 +9,8 @@ from .flywheel_experiments import (
     flywheel_reference_path,
     flywheel_trajectory,
     peak_joint_rates,
+    peak_rate_table,
+    print_peak_rate_table,
 )
 from .paths import CirclePath, LinePath
 from .profiles import BangBangProfile, TrapezoidalAccelerationProfile
@@ -37,5 +39,7 @@ __all__ = [
     'flywheel_trajectory',
     'joint_point_to_point',
     'peak_joint_rates',
+    'peak_rate_table',
+    'print_peak_rate_table',
     'sample_times',
 ]

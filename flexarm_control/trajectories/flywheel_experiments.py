@@ -24,8 +24,8 @@ of the acceleration and deceleration phases lasts a quarter of the duration)
 and ``PROFILE_JERK_FRACTION = 1/3`` (each phase is jerk ramp, plateau, jerk
 ramp of equal length).
 
-Run ``python -m flexarm_control.trajectories.flywheel_experiments`` to print
-the peak joint speeds and accelerations of every trajectory.
+``print_peak_rate_table()`` prints the peak joint speeds and accelerations
+of every trajectory (the table in ``docs/trajectories.md``).
 """
 
 import numpy as np
@@ -84,6 +84,7 @@ def flywheel_path(name):
     Returns
     -------
     LinePath or CirclePath
+
     """
     _check_name(name)
     if name == 'linear':
@@ -121,6 +122,7 @@ def flywheel_trajectory(name, sample_time=0.001, duration=None, kinematics=None)
     ValueError
         For an unknown name (the message lists the valid ones), a bad
         duration/sample time or an unreachable path.
+
     """
     _check_name(name)
     if name == 'point_to_point':
@@ -154,6 +156,7 @@ def flywheel_reference_path(name, kinematics=None):
     numpy.ndarray, shape (REFERENCE_PATH_POINTS, 2) or None
         Points equally spaced in arc length from start to end (inclusive);
         ``None`` for ``'point_to_point'``, which is defined in joint space.
+
     """
     _check_name(name)
     if name == 'point_to_point':
@@ -178,6 +181,7 @@ def peak_joint_rates(trajectory):
     -------
     speeds, accelerations : numpy.ndarray, shape (nj,)
         ``max |qd|`` in rad/s and ``max |qdd|`` in rad/s^2 per joint.
+
     """
     return (np.max(np.abs(trajectory.velocities), axis=0),
             np.max(np.abs(trajectory.accelerations), axis=0))
@@ -196,6 +200,7 @@ def peak_rate_table(sample_time=0.001):
     -------
     list of tuple
         ``(label, duration, speeds, accelerations)`` rows.
+
     """
     cases = [('point_to_point', None), ('circle', None)]
     cases += [('linear', d) for d in LINEAR_SWEEP_DURATIONS]
@@ -207,14 +212,11 @@ def peak_rate_table(sample_time=0.001):
     return rows
 
 
-def _print_table():
+def print_peak_rate_table(sample_time=0.001):
+    """Print :func:`peak_rate_table` as a Markdown table."""
     print('| trajectory | T [s] | max abs qd1 [rad/s] | max abs qd2 [rad/s] '
           '| max abs qdd1 [rad/s^2] | max abs qdd2 [rad/s^2] |')
     print('|---|---|---|---|---|---|')
-    for name, duration, speeds, accelerations in peak_rate_table():
+    for name, duration, speeds, accelerations in peak_rate_table(sample_time):
         print(f'| {name} | {duration:.1f} | {speeds[0]:.3f} | {speeds[1]:.3f} '
               f'| {accelerations[0]:.3f} | {accelerations[1]:.3f} |')
-
-
-if __name__ == '__main__':
-    _print_table()

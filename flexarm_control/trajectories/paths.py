@@ -35,6 +35,7 @@ class LinePath:
     ----------
     start, end : array_like, shape (2,)
         End points in metres; must differ.
+
     """
 
     def __init__(self, start, end):
@@ -53,7 +54,7 @@ class LinePath:
         return self.start + fraction * self._delta
 
     def tangent(self, s):
-        """Unit tangent, constant along the line, shape ``(..., 2)``."""
+        """Return the unit tangent, constant along the line, shape ``(..., 2)``."""
         s = _as_arc_length(s)
         return np.broadcast_to(self._direction, s.shape + (2,)).copy()
 
@@ -94,6 +95,7 @@ class CirclePath:
         p(s)   = centre + R (cos phi, sin phi)
         p'(s)  = sigma (-sin phi, cos phi)
         p''(s) = -(cos phi, sin phi) / R
+
     """
 
     def __init__(self, centre, diameter, start_angle, counter_clockwise=True):
@@ -121,7 +123,7 @@ class CirclePath:
         return self.centre + self.radius * np.stack((np.cos(phi), np.sin(phi)), axis=-1)
 
     def tangent(self, s):
-        """Unit tangent in the direction of travel, shape ``(..., 2)``."""
+        """Return the unit tangent in the direction of travel, shape ``(..., 2)``."""
         phi = self.angle(s)
         return self._sign * np.stack((-np.sin(phi), np.cos(phi)), axis=-1)
 

@@ -67,6 +67,7 @@ class BangBangProfile:
     The acceleration is ``+a`` on ``[0, T/2)``, ``-a`` on ``[T/2, T]`` and
     ``0`` outside ``[0, T]``, with ``a = 4 * distance / T**2``.  The peak
     velocity ``2 * distance / T`` is reached at ``T/2``.
+
     """
 
     def __init__(self, distance, duration):
@@ -96,6 +97,7 @@ class BangBangProfile:
         -------
         s, sd, sdd : numpy.ndarray
             Position, velocity and acceleration, each shaped like ``t``.
+
         """
         t = _as_time_array(t)
         big_t = self.duration
@@ -140,6 +142,7 @@ class TrapezoidalAccelerationProfile:
         peak_velocity     V = distance / (T - Ta)
         peak_acceleration A = V / (Ta - Tj)
         peak_jerk         J = A / Tj
+
     """
 
     def __init__(self, distance, duration, accel_fraction=0.25, jerk_fraction=1.0 / 3.0):
@@ -205,6 +208,7 @@ class TrapezoidalAccelerationProfile:
         -------
         s, sd, sdd : numpy.ndarray
             Position, velocity and acceleration, each shaped like ``t``.
+
         """
         t = _as_time_array(t)
         big_t, t_a, vel = self.duration, self.accel_time, self.peak_velocity

@@ -33,6 +33,7 @@ class SampledTrajectory:
     interpolated linearly (each of position, velocity, acceleration on its
     own); before ``0`` the first position and after ``duration`` the last
     position is held, with zero velocity and acceleration.
+
     """
 
     def __init__(self, joint_names, times, positions, velocities, accelerations):
@@ -85,6 +86,7 @@ class SampledTrajectory:
         -------
         positions, velocities, accelerations : numpy.ndarray, shape (M, nj)
             At ``t == times[k]`` the stored row ``k`` is returned exactly.
+
         """
         t = np.asarray(t_array, dtype=float).reshape(-1)
         if np.any(np.isnan(t)):
@@ -121,6 +123,7 @@ class SampledTrajectory:
         -------
         position, velocity, acceleration : numpy.ndarray, shape (nj,)
             Same values as :meth:`sample_many`.
+
         """
         positions, velocities, accelerations = self.sample_many([float(t)])
         return positions[0], velocities[0], accelerations[0]
@@ -142,6 +145,7 @@ def sample_times(duration, sample_time):
     -------
     numpy.ndarray, shape (round(duration / Ts) + 1,)
         The last element is set to ``duration`` exactly.
+
     """
     duration, sample_time = float(duration), float(sample_time)
     if not np.isfinite(sample_time) or sample_time <= 0.0:
@@ -179,6 +183,7 @@ def cartesian_trajectory(path, profile, kinematics, joint_names, sample_time):
     SampledTrajectory
         ``q = IK(p(s(t)))`` (continuous, unwrapped along time),
         ``qd = J^-1 pd``, ``qdd = J^-1 (pdd - Jdot qd)``.
+
     """
     if abs(profile.distance - path.length) > 1e-9 * path.length:
         raise ValueError(f'profile.distance ({profile.distance!r}) must equal '
@@ -217,6 +222,7 @@ def joint_point_to_point(joint_names, start, displacement, duration, sample_time
     -------
     SampledTrajectory
         Joint ``j`` follows ``start[j] + BangBangProfile(displacement[j], duration)``.
+
     """
     joint_names = tuple(joint_names)
     start = np.asarray(start, dtype=float)

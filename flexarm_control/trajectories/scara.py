@@ -38,6 +38,7 @@ class ScaraKinematics:
     elbow : {'down', 'up'}, optional
         IK branch: ``'down'`` returns ``q2 >= 0``, ``'up'`` returns
         ``q2 <= 0``.  Default ``'down'``.
+
     """
 
     def __init__(self, link_lengths=(0.33, 0.33), elbow='down'):
@@ -70,6 +71,7 @@ class ScaraKinematics:
         -------
         numpy.ndarray, shape (..., 2)
             Tool point ``(x, y)`` in metres.
+
         """
         q = _as_pairs(q, 'q')
         l1, l2 = self.link_lengths
@@ -95,6 +97,7 @@ class ScaraKinematics:
         ------
         ValueError
             If any point lies outside the annulus ``r_min <= r <= r_max``.
+
         """
         p = _as_pairs(p, 'p')
         l1, l2 = self.link_lengths
@@ -132,6 +135,7 @@ class ScaraKinematics:
         -------
         numpy.ndarray, shape (..., 2, 2)
             ``J[..., i, j] = d p_i / d q_j``.
+
         """
         q = _as_pairs(q, 'q')
         l1, l2 = self.link_lengths
@@ -173,6 +177,7 @@ class ScaraKinematics:
         ------
         ValueError
             At a singular pose.
+
         """
         return self._solve(_as_pairs(q, 'q'), _as_pairs(pd, 'pd'))
 
@@ -198,6 +203,7 @@ class ScaraKinematics:
         ------
         ValueError
             At a singular pose.
+
         """
         q, qd, pdd = _as_pairs(q, 'q'), _as_pairs(qd, 'qd'), _as_pairs(pdd, 'pdd')
         l1, l2 = self.link_lengths

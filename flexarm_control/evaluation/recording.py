@@ -1,0 +1,51 @@
+"""The samples of one run, whatever produced them (a bag or the plain-Python loop)."""
+
+from dataclasses import dataclass
+from typing import Optional, Tuple
+
+import numpy as np
+
+from flexarm_control.trajectories import SampledTrajectory
+
+
+@dataclass
+class Recording:
+    """Joint samples of one run.
+
+    Attributes
+    ----------
+    joint_names : tuple of str
+    times : ndarray (N,)
+        Measurement stamps, s.
+    position, velocity, effort : ndarray (N, nj)
+        What /joint_states carried: encoder position (rad), tacho velocity (rad/s), drive
+        torque test point (N·m).
+    command : ndarray (N, nj)
+        The command answering each sample (NaN where none arrived).
+    reference : SampledTrajectory or None
+        The reference trajectory, and ``reference_start`` its start time in s.
+    true_position : ndarray (N, nj) or None
+        Ground truth from the simulator, where recorded.
+    """
+
+    joint_names: Tuple[str, ...]
+    times: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    command: np.ndarray
+    reference: Optional[SampledTrajectory] = None
+    reference_start: float = 0.0
+    true_position: Optional[np.ndarray] = None
+
+    @property
+    def samples(self):
+        return len(self.times)
+
+    def reference_position(self):
+        """Reference positions at the measurement times, (N, nj), joints ordered as ours."""
+        if self.reference is None:
+            raise ValueError('the recording has no reference trajectory')
+        pos, _, _ = self.reference.sample_many(self.times - self.reference_start)
+        order = [list(self.reference.joint_names).index(j) for j in self.joint_names]
+        return pos[:, order]

@@ -1,0 +1,29 @@
+"""rosbags type store with the ROS 2 Jazzy types plus flexarm_msgs (no ROS needed)."""
+
+import functools
+import os
+
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+
+FLEXARM_MESSAGES = ('JointCommand', 'CouplingTorque', 'ControllerState', 'TrackingMetrics')
+
+
+def _msg_dir():
+    here = os.path.dirname(os.path.abspath(__file__))
+    source = os.path.normpath(os.path.join(here, '..', '..', 'flexarm_msgs', 'msg'))
+    if os.path.isdir(source):
+        return source
+    from ament_index_python.packages import get_package_share_directory
+    return os.path.join(get_package_share_directory('flexarm_msgs'), 'msg')
+
+
+@functools.lru_cache(maxsize=1)
+def flexarm_typestore():
+    """Return a Jazzy type store that also knows flexarm_msgs (from the .msg files)."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for name in FLEXARM_MESSAGES:
+        with open(os.path.join(_msg_dir(), name + '.msg')) as f:
+            types.update(get_types_from_msg(f.read(), f'flexarm_msgs/msg/{name}'))
+    store.register(types)
+    return store

@@ -1,0 +1,1 @@
+"""ROS plumbing shared by the flexarm nodes: parameters, QoS, message conversions."""

@@ -1,0 +1,171 @@
+"""Declare, validate and update ROS parameters from the cores' dataclasses.
+
+Every field of a core dataclass (controller gains, plant parameters) becomes one ROS
+parameter ``<prefix>.<field>`` with a :class:`ParameterDescriptor` carrying the field's
+description, unit and range (from the field metadata where present). rclpy itself refuses
+values outside the declared range; the dataclass constructor then validates the whole set
+(cross-field rules too). Both at start-up and on ``set_parameters`` a bad value is refused
+with a message naming the parameter, and ``SetParametersResult.successful`` is False.
+"""
+
+from dataclasses import fields, MISSING, replace
+import math
+
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+    SetParametersResult)
+
+
+class ParameterError(ValueError):
+    """A parameter value refused at start-up, with the parameter's name in the message."""
+
+
+def _default(f):
+    if f.default is not MISSING:
+        return f.default
+    if f.default_factory is not MISSING:
+        return f.default_factory()
+    raise ParameterError(f'field {f.name} has no default')
+
+
+def _to_ros(value):
+    if isinstance(value, tuple):
+        return [float(v) if not isinstance(v, bool) else v for v in value]
+    return value
+
+
+def descriptor_for(f, description=None, read_only=False):
+    """Build the ParameterDescriptor of one dataclass field."""
+    meta = f.metadata
+    text = description or meta.get('description', f.name.replace('_', ' '))
+    if meta.get('unit'):
+        text = f"{text} [{meta['unit']}]"
+    desc = ParameterDescriptor(name=f.name, description=text, read_only=read_only)
+    default = _default(f)
+    if 'min' in meta:
+        if meta.get('integer') or (isinstance(default, int) and not isinstance(default, bool)):
+            hi = meta['max'] if math.isfinite(meta['max']) else 2 ** 31 - 1
+            desc.integer_range = [IntegerRange(from_value=int(meta['min']), to_value=int(hi),
+                                               step=1)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(meta['min']), to_value=float(meta['max']), step=0.0)]
+        desc.additional_constraints = f"{meta['min']} <= value <= {meta['max']}"
+    return desc
+
+
+def _from_ros(f, value):
+    default = _default(f)
+    if isinstance(default, tuple):
+        return tuple(value)
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+class DataclassParameters:
+    """One core dataclass exposed as validated ROS parameters under a prefix.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node that owns the parameters.
+    prefix : str
+        Parameter name prefix, e.g. ``'gains'`` gives ``gains.position_kp``.
+    cls : type
+        A frozen dataclass whose constructor validates (raises ValueError naming the field).
+    on_change : callable, optional
+        Called with the new dataclass instance after a successful runtime update.
+    read_only : bool
+        Declare the parameters read-only (plant structure, sample times).
+    """
+
+    def __init__(self, node, prefix, cls, on_change=None, read_only=False):
+        self._node = node
+        self._prefix = prefix
+        self._cls = cls
+        self._on_change = on_change
+        self._fields = {f.name: f for f in fields(cls)}
+        values = {}
+        for name, f in self._fields.items():
+            full = f'{prefix}.{name}'
+            try:
+                param = node.declare_parameter(
+                    full, _to_ros(_default(f)), descriptor_for(f, read_only=read_only))
+            except Exception as exc:  # rclpy's own range/type refusal
+                raise ParameterError(f'parameter {full}: {exc}') from None
+            values[name] = _from_ros(f, param.value)
+        try:
+            self.value = cls(**values)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f'parameter {prefix}.{exc}') from None
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _on_set(self, params):
+        changes = {}
+        for p in params:
+            if not p.name.startswith(self._prefix + '.'):
+                continue
+            name = p.name[len(self._prefix) + 1:]
+            if name in self._fields:
+                if p.type_ == ParameterType.PARAMETER_NOT_SET:
+                    return SetParametersResult(successful=False,
+                                               reason=f'{p.name} cannot be undeclared')
+                changes[name] = _from_ros(self._fields[name], p.value)
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            new = replace(self.value, **changes)
+        except (TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False,
+                                       reason=f'parameter {self._prefix}.{exc}')
+        self.value = new
+        if self._on_change is not None:
+            self._on_change(new)
+        return SetParametersResult(successful=True)
+
+
+def declare_checked(node, name, default, description, minimum=None, maximum=None,
+                    read_only=False, choices=None):
+    """Declare one scalar parameter with a range (or choices) and return its value.
+
+    Raises
+    ------
+    ParameterError
+        If the value given at start-up is out of range or not one of ``choices``.
+    """
+    desc = ParameterDescriptor(name=name, description=description, read_only=read_only)
+    if minimum is not None:
+        hi = maximum if maximum is not None else math.inf
+        if isinstance(default, bool):
+            pass
+        elif isinstance(default, int):
+            desc.integer_range = [IntegerRange(
+                from_value=int(minimum), to_value=int(hi if math.isfinite(hi) else 2 ** 31 - 1),
+                step=1)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(minimum), to_value=float(hi), step=0.0)]
+    if choices:
+        desc.additional_constraints = 'one of: ' + ', '.join(choices)
+    try:
+        value = node.declare_parameter(name, default, desc).value
+    except Exception as exc:
+        raise ParameterError(f'parameter {name}: {exc}') from None
+    if choices and value not in choices:
+        raise ParameterError(f"parameter {name} must be one of {', '.join(choices)} "
+                             f'(got {value!r})')
+    return value
+
+
+def refuse_changes(names):
+    """Return an on-set callback refusing runtime changes of structural parameters."""
+    names = set(names)
+
+    def callback(params):
+        for p in params:
+            if p.name in names:
+                return SetParametersResult(
+                    successful=False, reason=f'{p.name} cannot change while running')
+        return SetParametersResult(successful=True)
+    return callback
