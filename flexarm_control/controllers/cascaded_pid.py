@@ -155,7 +155,7 @@ class CascadedPid:
         unsaturated = (g.velocity_kp * velocity_error + g.velocity_ki * integral
                        + g.acceleration_feedforward * reference.acceleration)
         effort = min(max(unsaturated, -g.output_limit), g.output_limit)
-        saturated = effort != unsaturated
+        saturated = bool(effort != unsaturated)
         if saturated and integrated * unsaturated > 0.0:
             # Conditional integration: do not wind further into the limit.
             integral = self._integral

@@ -1,0 +1,171 @@
+"""Run an experiment through the real ROS 2 nodes, each in its own process.
+
+Starts the bag recorder, one ``joint_controller`` process per joint, the trajectory
+publisher and the plant simulator (lockstep), waits for the simulator to finish, then stops
+the others (SIGINT, so the recorder closes its bag cleanly) and returns the bag path. It
+uses ``python -m <module>`` for each node, so it needs no ``ros2`` CLI; under a real ROS
+install the same nodes are ``ros2 run flexarm_control <node>``.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from flexarm_control.experiments.flywheel import (
+    load_controllers, load_rig, reference_trajectory, sample_count)
+
+RECORDED_TOPICS = (
+    ('/joint_states', 'sensor_msgs/msg/JointState'),
+    ('/joint_commands', 'flexarm_msgs/msg/JointCommand'),
+    ('/reference_trajectory', 'trajectory_msgs/msg/JointTrajectory'),
+    ('/plant_simulator/true_state', 'sensor_msgs/msg/JointState'),
+)
+
+
+class RunError(RuntimeError):
+    """A node failed or the run did not finish; the message says which."""
+
+
+def _ros_list(values):
+    return '[' + ','.join(repr(float(v)) if not isinstance(v, str) else v
+                          for v in values) + ']'
+
+
+class _NodeProcess:
+    """One node process, its output saved to a log file (progress lines echoed)."""
+
+    def __init__(self, name, module, ros_args, env, log_dir, echo=None):
+        self.name = name
+        self.log_path = os.path.join(log_dir, f'{name}.log')
+        cmd = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}'] + ros_args
+        self._log = open(self.log_path, 'w')
+        self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                     start_new_session=True)
+        self._thread = threading.Thread(target=self._pump, args=(echo,), daemon=True)
+        self._thread.start()
+
+    def _pump(self, echo):
+        for line in self.proc.stdout:
+            self._log.write(line)
+            if echo is not None:
+                echo(self.name, line)
+        self._log.flush()
+
+    def stop(self, timeout=10.0):
+        """SIGINT, then SIGKILL after ``timeout``; return the exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+        self._thread.join(timeout=2.0)
+        self._log.close()
+        return self.proc.returncode
+
+    def tail(self, lines=15):
+        try:
+            with open(self.log_path) as f:
+                return ''.join(f.readlines()[-lines:])
+        except OSError:
+            return ''
+
+
+def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, timeout=900.0,
+                    verbose=True, mode='lockstep'):
+    """Run ``experiment`` through the ROS nodes; return the recorded bag's path.
+
+    Parameters
+    ----------
+    experiment : FlywheelExperiment
+    output_dir : str
+        Created if needed; receives ``bag/`` and ``logs/``.
+    storage : {'mcap', 'sqlite3'}
+    domain_id : int, optional
+        ROS_DOMAIN_ID for every process (isolates parallel runs).
+    timeout : float
+        Wall-clock limit for the simulation, s.
+    verbose : bool
+        Echo the simulator's progress lines.
+
+    Raises
+    ------
+    RunError
+        If a node exits with an error or the run exceeds ``timeout``.
+    """
+    params, ts = load_rig(experiment)
+    traj = reference_trajectory(experiment, ts)
+    n = sample_count(experiment, traj, ts)
+    controllers = load_controllers(experiment)
+    bag = os.path.join(output_dir, 'bag')
+    log_dir = os.path.join(output_dir, 'logs')
+    os.makedirs(log_dir, exist_ok=True)
+    if os.path.exists(bag):
+        raise RunError(f'{bag} exists already; choose another --output')
+    env = dict(os.environ)
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+    env['PYTHONUNBUFFERED'] = '1'
+
+    def echo(name, line):
+        if verbose and ('progress' in line or 'done:' in line or 'ERROR' in line
+                        or 'FATAL' in line):
+            print(f'  [{name}] {line.rstrip()}', flush=True)
+
+    procs = []
+    try:
+        topics = [t for t, _ in RECORDED_TOPICS] + [
+            f'/{node}/controller_state' for node, _, _, _ in controllers.values()]
+        types = [t for _, t in RECORDED_TOPICS] + [
+            'flexarm_msgs/msg/ControllerState'] * len(controllers)
+        recorder = _NodeProcess('bag_recorder', 'flexarm_control.nodes.bag_recorder', [
+            '-p', f'bag_path:={bag}', '-p', f'storage:={storage}',
+            '-p', f'topics:={_ros_list(topics)}', '-p', f'types:={_ros_list(types)}',
+            '-p', 'use_sim_time:=true'], env, log_dir, echo)
+        procs.append(recorder)
+        for node, _, _, _ in controllers.values():
+            procs.append(_NodeProcess(node, 'flexarm_control.nodes.joint_controller', [
+                '--params-file', experiment.controller_config], env, log_dir, echo))
+        procs.append(_NodeProcess('trajectory_publisher',
+                                  'flexarm_control.nodes.trajectory_publisher', [
+                                      '-p', f'trajectory:={experiment.trajectory}',
+                                      '-p', f'duration:={traj.duration!r}',
+                                      '-p', f'sample_time:={ts!r}'], env, log_dir, echo))
+        start = traj.sample(0.0)[0]
+        simulator = _NodeProcess('plant_simulator', 'flexarm_plants.nodes.plant_simulator', [
+            '--params-file', experiment.rig_config,
+            '-p', f'mode:={mode}',
+            '-p', f'rig.coupled:={"true" if params.coupled else "false"}',
+            '-p', f'duration:={(n - 1) * ts!r}',
+            '-p', f'initial_position:={_ros_list(start)}',
+            '-p', f'wait_for_subscribers:={len(controllers) + 1}',
+            '-p', 'start_delay:=0.5'], env, log_dir, echo)
+        procs.append(simulator)
+        deadline = time.monotonic() + timeout
+        while simulator.proc.poll() is None:
+            for p in procs[:-1]:
+                if p.proc.poll() is not None:
+                    raise RunError(f'{p.name} exited early (code {p.proc.returncode}):\n'
+                                   f'{p.tail()}')
+            if time.monotonic() > deadline:
+                raise RunError(f'the run did not finish within {timeout:.0f} s')
+            time.sleep(0.05)
+        if simulator.proc.returncode != 0:
+            raise RunError(f'plant_simulator failed (code {simulator.proc.returncode}):\n'
+                           f'{simulator.tail()}')
+        time.sleep(0.3)  # let the last commands reach the recorder
+        for p in procs[1:]:
+            p.stop()
+        code = recorder.stop()
+        if code not in (0, -signal.SIGINT):
+            raise RunError(f'bag_recorder failed (code {code}):\n{recorder.tail()}')
+    finally:
+        for p in procs:
+            p.stop(timeout=5.0)
+    return bag

@@ -1,0 +1,105 @@
+"""bag_recorder: write raw subscriptions to a standard rosbag2 (mcap or sqlite3).
+
+``ros2 bag`` is not installable from PyPI, so the project records with this node: each
+configured topic is subscribed *raw* (the CDR bytes as they came off the wire) and written
+through ``rosbags`` with the message definitions embedded, so ``ros2 bag info``, rosbags and
+mcap tools read the result. The bag is closed cleanly on SIGINT/SIGTERM; per-topic counts
+are logged then.
+"""
+
+import importlib
+import os
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from flexarm_control.evaluation.typestore import flexarm_typestore
+from flexarm_control.ros_interface import qos
+from flexarm_control.ros_interface.parameters import declare_checked, ParameterError
+
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+
+
+def message_class(type_name):
+    """Import a message class from 'pkg/msg/Type'."""
+    try:
+        pkg, kind, name = type_name.split('/')
+        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError):
+        raise ParameterError(f'parameter types: cannot import message type {type_name!r}') \
+            from None
+
+
+class BagRecorderNode(Node):
+    """Record topics, raw, into a rosbag2."""
+
+    def __init__(self, **kwargs):
+        super().__init__('bag_recorder', **kwargs)
+        path = declare_checked(self, 'bag_path', '', 'output bag directory (must not exist)',
+                               read_only=True)
+        storage = declare_checked(self, 'storage', 'mcap', 'storage plugin', read_only=True,
+                                  choices=list(STORAGES))
+        topics = declare_checked(self, 'topics', ['/joint_states'], 'topics to record',
+                                 read_only=True)
+        types = declare_checked(self, 'types', ['sensor_msgs/msg/JointState'],
+                                'message type of each topic, same order', read_only=True)
+        latched = declare_checked(
+            self, 'latched_topics', ['/reference_trajectory'],
+            'topics subscribed transient-local (latched publishers)', read_only=True)
+        if not path:
+            raise ParameterError('parameter bag_path must be set')
+        if os.path.exists(path):
+            raise ParameterError(f'parameter bag_path: {path} exists already')
+        if len(topics) != len(types):
+            raise ParameterError(f'parameters topics and types differ in length '
+                                 f'({len(topics)} vs {len(types)})')
+        store = flexarm_typestore()
+        classes = [message_class(t) for t in types]
+        self.bag_path = path
+        self._writer = Writer(path, version=9, storage_plugin=STORAGES[storage])
+        self._writer.open()
+        self.counts = {}
+        for topic, type_name, cls in zip(topics, types, classes):
+            conn = self._writer.add_connection(topic, type_name, typestore=store)
+            self.counts[topic] = 0
+            profile = qos.REFERENCE if topic in latched else qos.LOCKSTEP_DATA
+            self.create_subscription(cls, topic, self._writer_callback(topic, conn), profile,
+                                     raw=True)
+        self.get_logger().info(f'recording {len(topics)} topics to {path} ({storage})')
+
+    def _writer_callback(self, topic, conn):
+        def callback(data):
+            self._writer.write(conn, self.get_clock().now().nanoseconds, data)
+            self.counts[topic] += 1
+        return callback
+
+    def close(self):
+        """Close the bag (idempotent) and log what was written."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+            self.get_logger().info(f'closed {self.bag_path}: {self.counts}')
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = BagRecorderNode()
+        rclpy.spin(node)
+    except ParameterError as exc:
+        rclpy.logging.get_logger('bag_recorder').fatal(str(exc))
+        raise SystemExit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,214 @@
+"""joint_controller: one decentralized joint controller as a ROS 2 node.
+
+Subscribes to ``/joint_states`` (its own joint only) and to a reference
+``trajectory_msgs/JointTrajectory`` (transient-local); publishes ``flexarm_msgs/JointCommand``
+answering each measurement (``measurement_stamp`` = the JointState stamp) and
+``~/controller_state``. The control law is a ROS-free class from
+:mod:`flexarm_control.controllers`, chosen by ``controller_type``; its gains are the
+``gains.*`` parameters, changeable at run time and validated.
+
+Invalid input (NaN, a message without this joint, ragged arrays, stale stamps) is rejected
+and counted, never turned into a command.
+"""
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from flexarm_control.controllers import (
+    CONTROLLER_TYPES, InvalidMeasurement, JointMeasurement, ReferenceSample)
+from flexarm_control.ros_interface import qos
+from flexarm_control.ros_interface.conversions import (
+    msg_ns, msg_seconds, trajectory_from_msg)
+from flexarm_control.ros_interface.parameters import (
+    DataclassParameters, declare_checked, ParameterError, refuse_changes)
+from flexarm_msgs.msg import ControllerState, JointCommand
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+
+class JointControllerNode(Node):
+    """Run one joint's control law on its own measurements."""
+
+    def __init__(self, **kwargs):
+        super().__init__('joint_controller', **kwargs)
+        self.joint_name = declare_checked(
+            self, 'joint_name', 'joint1', 'name of the joint in /joint_states', read_only=True)
+        ctype = declare_checked(
+            self, 'controller_type', 'cascaded_pid', 'control law', read_only=True,
+            choices=list(CONTROLLER_TYPES))
+        sample_time = declare_checked(
+            self, 'sample_time', 0.001, 'controller sample time Ts [s]', minimum=1e-6,
+            maximum=1.0, read_only=True)
+        self.hold_without_reference = declare_checked(
+            self, 'hold_without_reference', False,
+            'true: hold the first measured position until a reference arrives; false: '
+            'answer no measurement before the reference (lockstep runs wait for it)')
+        self.publish_state = declare_checked(
+            self, 'publish_controller_state', True, 'publish ~/controller_state')
+        joint_states_topic = declare_checked(
+            self, 'joint_states_topic', '/joint_states', 'sensor_msgs/JointState input')
+        reference_topic = declare_checked(
+            self, 'reference_topic', '/reference_trajectory',
+            'trajectory_msgs/JointTrajectory reference (transient local)')
+        command_topic = declare_checked(
+            self, 'command_topic', '/joint_commands', 'flexarm_msgs/JointCommand output')
+        if sample_time <= 0.0:
+            raise ParameterError(f'parameter sample_time must be > 0 (got {sample_time})')
+        law_cls, gains_cls = CONTROLLER_TYPES[ctype]
+        self.controller_type = ctype
+        self._gains = DataclassParameters(self, 'gains', gains_cls, on_change=self._set_gains)
+        try:
+            self.law = law_cls(self._gains.value, sample_time)
+        except ValueError as exc:
+            raise ParameterError(f'parameter {exc}') from None
+        self.add_on_set_parameters_callback(refuse_changes(
+            ['joint_name', 'controller_type', 'sample_time']))
+
+        self.rejected = 0
+        self._reference = None
+        self._reference_column = None
+        self._reference_start = None
+        self._reference_stamp_zero = True
+        self._pending = None
+        self._hold_position = None
+        self._last_ns = -1
+        self._last_command = None
+        self._index_cache = (None, None)
+
+        self._cmd_pub = self.create_publisher(JointCommand, command_topic, qos.LOCKSTEP_DATA)
+        self._state_pub = self.create_publisher(ControllerState, '~/controller_state',
+                                                qos.LOCKSTEP_DATA)
+        self.create_subscription(JointTrajectory, reference_topic, self._on_reference,
+                                 qos.REFERENCE)
+        self.create_subscription(JointState, joint_states_topic, self._on_joint_state,
+                                 qos.LOCKSTEP_DATA)
+        self.get_logger().info(
+            f'{ctype} on {self.joint_name}, Ts={sample_time} s, gains {self._gains.value}')
+
+    def _set_gains(self, gains):
+        self.law.set_gains(gains)
+        self.get_logger().info(f'gains changed: {gains}')
+
+    def _reject(self, why):
+        self.rejected += 1
+        self.get_logger().warning(f'rejected measurement ({why}); {self.rejected} so far',
+                                  throttle_duration_sec=1.0)
+
+    def _on_reference(self, msg):
+        try:
+            traj = trajectory_from_msg(msg)
+            column = list(traj.joint_names).index(self.joint_name)
+        except ValueError as exc:
+            self.get_logger().error(f'reference ignored: {exc}')
+            return
+        self._reference = traj
+        self._reference_column = column
+        self._reference_stamp_zero = msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0
+        self._reference_start = None if self._reference_stamp_zero else msg_seconds(
+            msg.header.stamp)
+        self.get_logger().info(f'reference: {len(msg.points)} points, '
+                               f'{traj.duration:.3f} s')
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            self._on_joint_state(pending)
+
+    def _joint_index(self, names):
+        key = tuple(names)
+        if self._index_cache[0] != key:
+            idx = key.index(self.joint_name) if self.joint_name in key else None
+            self._index_cache = (key, idx)
+        return self._index_cache[1]
+
+    def _on_joint_state(self, msg):
+        idx = self._joint_index(msg.name)
+        if idx is None:
+            self._reject(f'{self.joint_name} not in the message')
+            return
+        if len(msg.position) != len(msg.name) or (
+                len(msg.velocity) not in (0, len(msg.name))) or (
+                len(msg.effort) not in (0, len(msg.name))):
+            self._reject('array lengths differ from the name list')
+            return
+        stamp_ns = msg_ns(msg.header.stamp)
+        if stamp_ns == self._last_ns and self._last_command is not None:
+            # The simulator re-sent a sample: answer it again, the law already ran.
+            self._cmd_pub.publish(self._last_command)
+            return
+        if stamp_ns <= self._last_ns:
+            self._reject('stamp older than the last answered sample')
+            return
+        measurement = JointMeasurement(
+            position=msg.position[idx],
+            velocity=msg.velocity[idx] if len(msg.velocity) else float('nan'),
+            effort=msg.effort[idx] if len(msg.effort) else float('nan'))
+        t = msg_seconds(msg.header.stamp)
+        if self._reference is None:
+            if not self.hold_without_reference:
+                self._pending = msg
+                return
+            if self._hold_position is None:
+                self._hold_position = measurement.position
+            reference = ReferenceSample(self._hold_position)
+        else:
+            if self._reference_start is None:
+                self._reference_start = t
+            pos, vel, acc = self._reference.sample(t - self._reference_start)
+            c = self._reference_column
+            reference = ReferenceSample(pos[c], vel[c], acc[c])
+        try:
+            out = self.law.update(reference, measurement)
+        except InvalidMeasurement as exc:
+            self._reject(str(exc))
+            return
+        cmd = JointCommand()
+        cmd.header.stamp = self.get_clock().now().to_msg()
+        cmd.joint_name = self.joint_name
+        cmd.effort = out.effort
+        cmd.measurement_stamp = msg.header.stamp
+        self._cmd_pub.publish(cmd)
+        self._last_ns = stamp_ns
+        self._last_command = cmd
+        if self.publish_state:
+            self._publish_state(cmd, reference, measurement, out)
+
+    def _publish_state(self, cmd, reference, measurement, out):
+        st = ControllerState()
+        st.header.stamp = cmd.header.stamp
+        st.joint_name = self.joint_name
+        st.controller_type = self.controller_type
+        st.measurement_stamp = cmd.measurement_stamp
+        st.reference = reference.position
+        st.reference_velocity = reference.velocity
+        st.reference_acceleration = reference.acceleration
+        st.measured = measurement.position
+        st.measured_velocity = measurement.velocity
+        st.error = reference.position - measurement.position
+        st.effort = out.effort
+        st.effort_unsaturated = out.effort_unsaturated
+        st.saturated = bool(out.saturated)
+        st.internal_names = list(out.internals)
+        st.internal_values = [float(v) for v in out.internals.values()]
+        st.rejected_measurements = self.rejected
+        self._state_pub.publish(st)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = JointControllerNode()
+        rclpy.spin(node)
+    except ParameterError as exc:
+        rclpy.logging.get_logger('joint_controller').fatal(str(exc))
+        raise SystemExit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,62 @@
+"""trajectory_publisher: publish an experiment's reference as a latched JointTrajectory."""
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from flexarm_control.ros_interface import qos
+from flexarm_control.ros_interface.conversions import trajectory_to_msg
+from flexarm_control.ros_interface.parameters import declare_checked, ParameterError
+from flexarm_control.timing import seconds_to_stamp
+from flexarm_control.trajectories.flywheel_experiments import (
+    flywheel_trajectory, TRAJECTORIES)
+from trajectory_msgs.msg import JointTrajectory
+
+
+class TrajectoryPublisherNode(Node):
+    """Publish one reference trajectory (transient local: late subscribers get it)."""
+
+    def __init__(self, **kwargs):
+        super().__init__('trajectory_publisher', **kwargs)
+        name = declare_checked(self, 'trajectory', 'circle', 'reference trajectory',
+                               read_only=True, choices=list(TRAJECTORIES))
+        duration = declare_checked(
+            self, 'duration', 0.0, 'duration override (0: the paper\'s) [s]', minimum=0.0,
+            maximum=3600.0, read_only=True)
+        sample_time = declare_checked(
+            self, 'sample_time', 0.001, 'spacing of the trajectory points [s]', minimum=1e-6,
+            maximum=1.0, read_only=True)
+        start_time = declare_checked(
+            self, 'start_time', 0.0, 'header stamp: start time of the trajectory (0: start '
+            'at the first measurement after receipt) [s]', minimum=0.0, maximum=1e9,
+            read_only=True)
+        topic = declare_checked(self, 'topic', '/reference_trajectory', 'output topic')
+        try:
+            traj = flywheel_trajectory(name, sample_time, duration if duration > 0 else None)
+        except ValueError as exc:
+            raise ParameterError(f'parameter duration/sample_time: {exc}') from None
+        self._pub = self.create_publisher(JointTrajectory, topic, qos.REFERENCE)
+        self._pub.publish(trajectory_to_msg(traj, seconds_to_stamp(start_time)))
+        self.get_logger().info(f'published {name}: {len(traj.times)} points, '
+                               f'{traj.duration:.3f} s on {topic}')
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = TrajectoryPublisherNode()
+        rclpy.spin(node)
+    except ParameterError as exc:
+        rclpy.logging.get_logger('trajectory_publisher').fatal(str(exc))
+        raise SystemExit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
