@@ -1,4 +1,5 @@
-"""The ``flexarm`` command: run experiments through ROS 2 and evaluate bags.
+"""
+The ``flexarm`` command: run experiments through ROS 2 and evaluate bags.
 
 Does not need the ``ros2`` CLI. ``flexarm run EXPERIMENT`` starts the simulator, one
 controller process per joint, the trajectory publisher and the recorder, waits for the end,

@@ -1,4 +1,5 @@
-"""Sample clock shared by the ROS nodes and the plain-Python loop (no ROS).
+"""
+Sample clock shared by the ROS nodes and the plain-Python loop (no ROS).
 
 Sample k is stamped ``k*Ts`` as an integer number of nanoseconds, and seconds are always
 recovered from (sec, nanosec) by :func:`stamp_to_seconds`: the lockstep ROS run and the

@@ -25,7 +25,7 @@ STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 @pytest.fixture(scope='module')
 def recording():
-    """The first SAMPLES samples of the coupled circle run (full reference kept)."""
+    """Return the first SAMPLES samples of the coupled circle run (full reference kept)."""
     full = run_plain_loop(get_experiment('flywheel-pid-circle-coupled'))
     cut = slice(0, SAMPLES)
     return Recording(joint_names=full.joint_names, times=full.times[cut],
@@ -212,6 +212,43 @@ def test_reports_are_written(bags, tmp_path):
 def test_bad_kinematics_refused(bags):
     with pytest.raises(ValueError, match='kinematics'):
         evaluate_bag(bags['mcap'], kinematics='delta')
+
+
+def _small_trajectory(offset):
+    from flexarm_control.trajectories import SampledTrajectory
+    positions = np.array([[0.1, 0.2], [0.3, 0.4]]) + offset
+    return SampledTrajectory(('joint1', 'joint2'), [0.0, 0.004], positions,
+                             np.zeros((2, 2)), np.zeros((2, 2)))
+
+
+def test_reference_choice_start_and_missing_effort(tmp_path):
+    """The last reference before the first sample wins; a non-zero stamp is the start."""
+    store = flexarm_typestore()
+    references = [(0, 0.0, 0.0), (5, 0.002, 1.0), (20, 0.0, 2.0)]  # log ns, stamp, offset
+    with Writer(tmp_path / 'refs', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        reference = writer.add_connection('/reference_trajectory', JOINT_TRAJECTORY,
+                                          typestore=store)
+        states = writer.add_connection('/joint_states', JOINT_STATE, typestore=store)
+        for log_ns, stamp, offset in references:
+            msg = _trajectory_msg(store, _small_trajectory(offset))
+            msg.header = _header(store, stamp)
+            writer.write(reference, log_ns, store.serialize_cdr(msg, JOINT_TRAJECTORY))
+        for k in range(5):
+            # joint order swapped after the first message: columns follow the first one
+            names = ['joint1', 'joint2'] if k == 0 else ['joint2', 'joint1']
+            values = [1.0 * k, -1.0 * k] if k == 0 else [-1.0 * k, 1.0 * k]
+            state = store.types[JOINT_STATE](
+                header=_header(store, 0.001 * k), name=names, position=np.array(values),
+                velocity=np.zeros(0), effort=np.zeros(0))
+            writer.write(states, 10 + k, store.serialize_cdr(state, JOINT_STATE))
+    read = read_recording(tmp_path / 'refs')
+    assert read.reference_start == 0.002
+    assert_array_equal(read.reference.positions, _small_trajectory(1.0).positions)
+    assert_array_equal(read.position, np.array([[k, -k] for k in range(5)], dtype=float))
+    assert np.all(np.isnan(read.velocity)) and np.all(np.isnan(read.effort))
+    assert np.all(np.isnan(read.command)) and read.true_position is None
+    result = evaluate_recording(read, kinematics='none')
+    assert result.chattering == {} and result.samples == 5
 
 
 # --- evaluator node, in-process ------------------------------------------------------------

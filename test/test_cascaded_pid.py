@@ -17,7 +17,8 @@ FILTER_TIME = 0.02
 
 
 def closed_loop_matrix(controller, inertia, ts):
-    """Probe the implemented controller + ZOH double integrator for its transition matrix.
+    """
+    Probe the implemented controller + ZOH double integrator for its transition matrix.
 
     The closed loop is linear (no limits active), so column i of A is the next state from
     the i-th unit state. State: q, v, then the controller's internal state.

@@ -26,7 +26,7 @@ def scara_fk(q):
 
 
 def brute_force_signed_distance(points, polyline, closed=False):
-    """Reference implementation: every point against every segment."""
+    """Compute the signed distance by brute force: every point against every segment."""
     vertices = np.asarray(polyline, dtype=float)
     count = len(vertices)
     segments = [(i, (i + 1) % count) for i in range(count if closed else count - 1)]

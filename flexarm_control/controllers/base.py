@@ -1,4 +1,5 @@
-"""Interfaces shared by every joint control law (no ROS).
+"""
+Interfaces shared by every joint control law (no ROS).
 
 A control law is a discrete-time object stepped once per sample with the joint's own
 reference and measurement; it never sees another joint's signals (decentralized control).
@@ -26,7 +27,8 @@ class ReferenceSample:
 
 @dataclass(frozen=True)
 class JointMeasurement:
-    """What the joint's own sensors report at one sample.
+    """
+    What the joint's own sensors report at one sample.
 
     ``velocity`` is NaN where the joint has no velocity sensor; ``effort`` is the drive's
     torque read-back (NaN if absent).

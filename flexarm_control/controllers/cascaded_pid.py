@@ -1,4 +1,5 @@
-"""Cascaded PID joint controller: velocity PI inside a position PD (no ROS).
+"""
+Cascaded PID joint controller: velocity PI inside a position PD (no ROS).
 
 The structure of the industrial drives in SPEC S2 (Jatta et al.): the outer loop turns the
 position error into a velocity set-point through a PD whose derivative is low-pass filtered;
@@ -64,7 +65,8 @@ class CascadedPidGains:
 
 
 class CascadedPid:
-    """Velocity PI inside a position PD with filtered derivative, for one joint.
+    """
+    Velocity PI inside a position PD with filtered derivative, for one joint.
 
     Parameters
     ----------
@@ -72,6 +74,7 @@ class CascadedPid:
         Gains and options.
     sample_time : float
         Controller sample time Ts in s (> 0).
+
     """
 
     controller_type = 'cascaded_pid'
@@ -125,12 +128,14 @@ class CascadedPid:
         self._initialized = True
 
     def update(self, reference: ReferenceSample, measurement: JointMeasurement) -> ControlOutput:
-        """Compute the torque for one sample.
+        """
+        Compute the torque for one sample.
 
         Raises
         ------
         InvalidMeasurement
             If any input is not finite; the state is then left unchanged.
+
         """
         require_finite(reference_position=reference.position,
                        reference_velocity=reference.velocity,
@@ -178,7 +183,8 @@ class CascadedPid:
 
 
 def cascade_characteristic_polynomial(inertia, gains: CascadedPidGains) -> np.ndarray:
-    """Continuous closed-loop characteristic polynomial of the cascade on ``J*s^2``.
+    """
+    Continuous closed-loop characteristic polynomial of the cascade on ``J*s^2``.
 
     With velocity measured exactly and the derivative filtered by ``1/(Tf*s + 1)``::
 
@@ -197,7 +203,8 @@ def cascade_characteristic_polynomial(inertia, gains: CascadedPidGains) -> np.nd
 
 
 def tune_cascaded_pid(inertia, poles, derivative_filter_time, **options) -> CascadedPidGains:
-    """Place the cascade's four closed-loop poles on a rigid inertia (the tuning rule).
+    """
+    Place the cascade's four closed-loop poles on a rigid inertia (the tuning rule).
 
     The closed loop of :func:`cascade_characteristic_polynomial` is matched to
     ``prod(s - p_i)``. The ``s^3`` coefficient fixes ``Kv = J*(c3 - 1/Tf)``; eliminating
@@ -227,6 +234,7 @@ def tune_cascaded_pid(inertia, poles, derivative_filter_time, **options) -> Casc
     ------
     ValueError
         If no admissible gains place the poles.
+
     """
     poles = np.asarray(poles, dtype=complex)
     if poles.shape != (4,) or np.any(poles.real >= 0.0):

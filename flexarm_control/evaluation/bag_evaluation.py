@@ -1,4 +1,5 @@
-"""Evaluate a recorded run (a bag or a plain-loop :class:`Recording`) the same way.
+"""
+Evaluate a recorded run (a bag or a plain-loop :class:`Recording`) the same way.
 
 :func:`evaluate_recording` is the one place that turns a :class:`Recording` into an
 :class:`EvaluationResult`; :func:`evaluate_bag` reads the bag, calls it and writes the
@@ -46,7 +47,8 @@ def _recorded_effort(recording):
 
 
 def evaluate_recording(recording, chattering_cutoff_hz=20.0, kinematics='scara'):
-    """Compute the tracking metrics of one recording.
+    """
+    Compute the tracking metrics of one recording.
 
     Parameters
     ----------
@@ -70,6 +72,7 @@ def evaluate_recording(recording, chattering_cutoff_hz=20.0, kinematics='scara')
     ValueError
         No reference trajectory, an unknown ``kinematics``, or data evaluate_tracking
         refuses (e.g. non-finite positions).
+
     """
     fk = _forward_kinematics(kinematics)
     reference_position = recording.reference_position()
@@ -86,7 +89,8 @@ def evaluate_recording(recording, chattering_cutoff_hz=20.0, kinematics='scara')
 
 
 def write_reports(result, recording, output_dir, title=''):
-    """Write metrics.csv, metrics.json, metrics.md and tracking.png into ``output_dir``.
+    """
+    Write metrics.csv, metrics.json, metrics.md and tracking.png into ``output_dir``.
 
     Parameters
     ----------
@@ -103,6 +107,7 @@ def write_reports(result, recording, output_dir, title=''):
     -------
     dict of str to str
         File name to written path.
+
     """
     os.makedirs(output_dir, exist_ok=True)
     paths = {name: os.path.join(os.fspath(output_dir), name) for name in REPORT_FILES}
@@ -121,7 +126,8 @@ def write_reports(result, recording, output_dir, title=''):
 
 def evaluate_bag(bag_path, output_dir=None, chattering_cutoff_hz=20.0, kinematics='scara',
                  title=''):
-    """Read a bag, evaluate it and optionally write the reports.
+    """
+    Read a bag, evaluate it and optionally write the reports.
 
     Parameters
     ----------
@@ -147,6 +153,7 @@ def evaluate_bag(bag_path, output_dir=None, chattering_cutoff_hz=20.0, kinematic
         The bag cannot be read or has no reference trajectory.
     ValueError
         Bad ``kinematics`` or data evaluate_tracking refuses.
+
     """
     _forward_kinematics(kinematics)  # refuse a bad value before reading a large bag
     recording = read_recording(bag_path)

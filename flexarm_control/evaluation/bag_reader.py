@@ -1,4 +1,5 @@
-"""Read a flexarm rosbag2 recording (mcap or sqlite3) into a :class:`Recording`.
+"""
+Read a flexarm rosbag2 recording (mcap or sqlite3) into a :class:`Recording`.
 
 The bag is the one the project's recorder writes: ``/joint_states`` (the sample clock),
 ``/joint_commands`` (one ``flexarm_msgs/msg/JointCommand`` per joint per sample, matched to
@@ -60,12 +61,16 @@ def _open_reader(bag_path):
 
 
 def _describe_failure(path, exc):
-    return BagError(f'cannot read bag {str(path)!r} (truncated or corrupt?): '
-                    f'{type(exc).__name__}: {_one_line(exc)}')
+    # rosbags' own errors say what is wrong; for anything else the type is part of it.
+    reason = _one_line(exc)
+    if not isinstance(exc, (AnyReaderError, ReaderError)):
+        reason = f'{type(exc).__name__}: {reason}'
+    return BagError(f'cannot read bag {str(path)!r} (truncated or corrupt?): {reason}')
 
 
 def count_messages(bag_path):
-    """Count the messages of every topic of a bag.
+    """
+    Count the messages of every topic of a bag.
 
     Parameters
     ----------
@@ -81,6 +86,7 @@ def count_messages(bag_path):
     ------
     BagError
         If the bag does not exist or cannot be opened.
+
     """
     try:
         with _open_reader(bag_path) as reader:
@@ -274,7 +280,8 @@ def _read(reader, joint_states_topic, commands_topic, reference_topic, true_stat
 def read_recording(bag_path, joint_states_topic=JOINT_STATES_TOPIC,
                    commands_topic=COMMANDS_TOPIC, reference_topic=REFERENCE_TOPIC,
                    true_state_topic=TRUE_STATE_TOPIC):
-    """Read one run from a bag.
+    """
+    Read one run from a bag.
 
     Parameters
     ----------
@@ -306,6 +313,7 @@ def read_recording(bag_path, joint_states_topic=JOINT_STATES_TOPIC,
     BagError
         Missing bag or ``joint_states_topic`` (the message lists the topics present), no
         samples, inconsistent messages, or a truncated/corrupt bag.
+
     """
     try:
         with _open_reader(bag_path) as reader:

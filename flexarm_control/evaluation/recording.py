@@ -10,7 +10,8 @@ from flexarm_control.trajectories import SampledTrajectory
 
 @dataclass
 class Recording:
-    """Joint samples of one run.
+    """
+    Joint samples of one run.
 
     Attributes
     ----------
@@ -26,6 +27,7 @@ class Recording:
         The reference trajectory, and ``reference_start`` its start time in s.
     true_position : ndarray (N, nj) or None
         Ground truth from the simulator, where recorded.
+
     """
 
     joint_names: Tuple[str, ...]
@@ -43,7 +45,7 @@ class Recording:
         return len(self.times)
 
     def reference_position(self):
-        """Reference positions at the measurement times, (N, nj), joints ordered as ours."""
+        """Return the reference positions at the measurement times, (N, nj), our joint order."""
         if self.reference is None:
             raise ValueError('the recording has no reference trajectory')
         pos, _, _ = self.reference.sample_many(self.times - self.reference_start)

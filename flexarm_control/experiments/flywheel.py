@@ -1,4 +1,5 @@
-"""The two-flywheel experiments (SPEC S2): registry, configuration and the plain loop.
+"""
+The two-flywheel experiments (SPEC S2): registry, configuration and the plain loop.
 
 An experiment is a controller configuration, a trajectory and the coupling switch. The
 same definition drives the ROS run (``flexarm run``: simulator, one controller process per
@@ -40,7 +41,8 @@ CONTROLLER_CONFIGS = {'pid': 'flywheel_pid.yaml'}
 
 @dataclass(frozen=True)
 class FlywheelExperiment:
-    """One run of the flywheel study.
+    """
+    One run of the flywheel study.
 
     Attributes
     ----------
@@ -56,6 +58,7 @@ class FlywheelExperiment:
         Trajectory duration override (the linear sweep), s.
     settle_time : float
         Time recorded after the trajectory ends, s.
+
     """
 
     name: str
@@ -131,7 +134,7 @@ def as_transported(trajectory):
 
 
 def reference_trajectory(experiment, sample_time):
-    """The experiment's reference, as the controllers receive it."""
+    """Return the experiment's reference, as the controllers receive it."""
     return as_transported(flywheel_trajectory(experiment.trajectory, sample_time,
                                               experiment.duration))
 
@@ -142,16 +145,18 @@ def reference_path(experiment):
 
 
 def sample_count(experiment, trajectory, sample_time):
-    """Number of samples of a run: the trajectory plus the settle time, both ends included."""
+    """Return the sample count: trajectory plus settle time, both ends included."""
     return int(round((trajectory.duration + experiment.settle_time) / sample_time)) + 1
 
 
 def run_plain_loop(experiment, progress=None, rig_override=None):
-    """Run an experiment without ROS: the same classes, the same clock, one loop.
+    """
+    Run an experiment without ROS: the same classes, the same clock, one loop.
 
     Parameters
     ----------
     experiment : FlywheelExperiment
+        What to run.
     progress : callable(k, n), optional
         Called every 500 samples.
     rig_override : dict, optional
@@ -160,6 +165,7 @@ def run_plain_loop(experiment, progress=None, rig_override=None):
     Returns
     -------
     Recording
+
     """
     params, ts = load_rig(experiment, rig_override)
     traj = reference_trajectory(experiment, ts)
@@ -205,5 +211,5 @@ def run_plain_loop(experiment, progress=None, rig_override=None):
 
 
 def forward_kinematics():
-    """The SCARA forward kinematics of the flywheel study (q (N,2) -> points (N,2), m)."""
+    """Return the SCARA forward kinematics of the study (q (N,2) -> points (N,2), m)."""
     return default_kinematics().forward

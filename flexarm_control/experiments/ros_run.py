@@ -1,4 +1,5 @@
-"""Run an experiment through the real ROS 2 nodes, each in its own process.
+"""
+Run an experiment through the real ROS 2 nodes, each in its own process.
 
 Starts the bag recorder, one ``joint_controller`` process per joint, the trajectory
 publisher and the plant simulator (lockstep), waits for the simulator to finish, then stops
@@ -78,25 +79,31 @@ class _NodeProcess:
 
 def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, timeout=900.0,
                     verbose=True, mode='lockstep'):
-    """Run ``experiment`` through the ROS nodes; return the recorded bag's path.
+    """
+    Run ``experiment`` through the ROS nodes; return the recorded bag's path.
 
     Parameters
     ----------
     experiment : FlywheelExperiment
+        What to run.
     output_dir : str
         Created if needed; receives ``bag/`` and ``logs/``.
     storage : {'mcap', 'sqlite3'}
+        Bag storage plugin.
     domain_id : int, optional
         ROS_DOMAIN_ID for every process (isolates parallel runs).
     timeout : float
         Wall-clock limit for the simulation, s.
     verbose : bool
         Echo the simulator's progress lines.
+    mode : {'lockstep', 'realtime'}
+        Simulator stepping mode.
 
     Raises
     ------
     RunError
         If a node exits with an error or the run exceeds ``timeout``.
+
     """
     params, ts = load_rig(experiment)
     traj = reference_trajectory(experiment, ts)

@@ -1,4 +1,5 @@
-"""bag_recorder: write raw subscriptions to a standard rosbag2 (mcap or sqlite3).
+"""
+bag_recorder: write raw subscriptions to a standard rosbag2 (mcap or sqlite3).
 
 ``ros2 bag`` is not installable from PyPI, so the project records with this node: each
 configured topic is subscribed *raw* (the CDR bytes as they came off the wire) and written

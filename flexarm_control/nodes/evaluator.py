@@ -1,4 +1,5 @@
-"""Evaluator node: evaluate one recorded bag and publish the metrics (latched).
+"""
+Evaluator node: evaluate one recorded bag and publish the metrics (latched).
 
 Parameters (all read at start-up)::
 
@@ -37,7 +38,8 @@ METRICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 
 
 def metrics_message(result, source, stamp=None):
-    """Convert an EvaluationResult into a TrackingMetrics message.
+    """
+    Convert an EvaluationResult into a TrackingMetrics message.
 
     Parameters
     ----------
@@ -53,6 +55,7 @@ def metrics_message(result, source, stamp=None):
     TrackingMetrics
         One array entry per signal, in ``result.signals`` order, and one chattering entry
         per joint.
+
     """
     msg = TrackingMetrics()
     if stamp is not None:
@@ -75,7 +78,8 @@ def metrics_message(result, source, stamp=None):
 
 
 class Evaluator(Node):
-    """Evaluate the bag named by ``bag_path`` once and publish the metrics, latched.
+    """
+    Evaluate the bag named by ``bag_path`` once and publish the metrics, latched.
 
     Parameters
     ----------
@@ -97,6 +101,7 @@ class Evaluator(Node):
     recording : Recording
     metrics : TrackingMetrics
         The published message.
+
     """
 
     def __init__(self, **kwargs):

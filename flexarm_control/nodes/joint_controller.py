@@ -1,4 +1,5 @@
-"""joint_controller: one decentralized joint controller as a ROS 2 node.
+"""
+joint_controller: one decentralized joint controller as a ROS 2 node.
 
 Subscribes to ``/joint_states`` (its own joint only) and to a reference
 ``trajectory_msgs/JointTrajectory`` (transient-local); publishes ``flexarm_msgs/JointCommand``

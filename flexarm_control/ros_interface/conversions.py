@@ -40,13 +40,15 @@ def trajectory_to_msg(trajectory: SampledTrajectory, start=(0, 0)) -> JointTraje
 
 
 def trajectory_from_msg(msg: JointTrajectory) -> SampledTrajectory:
-    """Convert a JointTrajectory to a sampled trajectory.
+    """
+    Convert a JointTrajectory to a sampled trajectory.
 
     Raises
     ------
     ValueError
         If the message is malformed (no points, ragged or non-finite arrays, times not
         increasing, or velocities/accelerations missing).
+
     """
     names = list(msg.joint_names)
     n = len(msg.points)

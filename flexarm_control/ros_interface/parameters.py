@@ -1,4 +1,5 @@
-"""Declare, validate and update ROS parameters from the cores' dataclasses.
+"""
+Declare, validate and update ROS parameters from the cores' dataclasses.
 
 Every field of a core dataclass (controller gains, plant parameters) becomes one ROS
 parameter ``<prefix>.<field>`` with a :class:`ParameterDescriptor` carrying the field's
@@ -64,7 +65,8 @@ def _from_ros(f, value):
 
 
 class DataclassParameters:
-    """One core dataclass exposed as validated ROS parameters under a prefix.
+    """
+    One core dataclass exposed as validated ROS parameters under a prefix.
 
     Parameters
     ----------
@@ -78,6 +80,7 @@ class DataclassParameters:
         Called with the new dataclass instance after a successful runtime update.
     read_only : bool
         Declare the parameters read-only (plant structure, sample times).
+
     """
 
     def __init__(self, node, prefix, cls, on_change=None, read_only=False):
@@ -127,12 +130,14 @@ class DataclassParameters:
 
 def declare_checked(node, name, default, description, minimum=None, maximum=None,
                     read_only=False, choices=None):
-    """Declare one scalar parameter with a range (or choices) and return its value.
+    """
+    Declare one scalar parameter with a range (or choices) and return its value.
 
     Raises
     ------
     ParameterError
         If the value given at start-up is out of range or not one of ``choices``.
+
     """
     desc = ParameterDescriptor(name=name, description=description, read_only=read_only)
     if minimum is not None:

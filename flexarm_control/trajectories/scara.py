@@ -20,6 +20,7 @@ The inverse kinematics has two branches, selected by ``elbow``:
 The arm is singular where ``sin q2 == 0`` (fully stretched or folded); the
 branches only meet there, so a path that keeps ``|l1 - l2| < r < l1 + l2``
 stays on one branch.
+
 """
 
 import numpy as np

@@ -1,4 +1,5 @@
-"""plant_simulator: a simulated mechanism behind standard ROS 2 interfaces.
+"""
+plant_simulator: a simulated mechanism behind standard ROS 2 interfaces.
 
 Publishes ``/joint_states`` (what the sensors read: encoder, tacho, torque test point),
 ``~/true_state`` (ground truth) and, in lockstep, ``/clock``; subscribes to

@@ -1,0 +1,70 @@
+"""Lockstep run through the real nodes (separate processes) vs the plain-Python loop."""
+
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+
+from conftest import unique_domain_id
+from flexarm_control.evaluation.bag_evaluation import evaluate_bag, evaluate_recording
+from flexarm_control.evaluation.bag_reader import count_messages, read_recording
+from flexarm_control.experiments.flywheel import (
+    get_experiment, reference_trajectory, run_plain_loop, sample_count)
+from flexarm_control.experiments.ros_run import run_through_ros
+
+EXPERIMENT = 'flywheel-pid-circle-coupled'
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    experiment = get_experiment(EXPERIMENT)
+    out = tmp_path_factory.mktemp('lockstep')
+    bag = run_through_ros(experiment, str(out), domain_id=unique_domain_id(), timeout=300,
+                          verbose=False)
+    return experiment, bag, run_plain_loop(experiment)
+
+
+def test_bag_has_every_published_sample(runs):
+    experiment, bag, plain = runs
+    n = sample_count(experiment, reference_trajectory(experiment, 0.001), 0.001)
+    counts = count_messages(bag)
+    assert counts['/joint_states'] == n
+    assert counts['/plant_simulator/true_state'] == n
+    assert counts['/joint_commands'] == 2 * n
+    assert counts['/joint1_controller/controller_state'] == n
+    assert counts['/joint2_controller/controller_state'] == n
+    assert counts['/reference_trajectory'] == 1
+
+
+def test_ros_samples_equal_plain_loop(runs):
+    _, bag, plain = runs
+    ros = read_recording(bag)
+    assert ros.joint_names == plain.joint_names
+    assert_allclose(ros.times, plain.times, rtol=0, atol=1e-12)
+    for name in ('position', 'velocity', 'effort', 'command', 'true_position'):
+        assert_allclose(getattr(ros, name), getattr(plain, name), rtol=0, atol=1e-9,
+                        err_msg=name)
+    assert not np.isnan(ros.command).any(), 'a command is missing in the bag'
+
+
+def test_evaluator_numbers_from_bag_equal_plain_loop(runs):
+    _, bag, plain = runs
+    from_bag, _ = evaluate_bag(bag)
+    from_loop = evaluate_recording(plain)
+    assert set(from_bag.signals) == {'joint1', 'joint2', 'path'}
+    for name, stats in from_loop.signals.items():
+        other = from_bag.signals[name]
+        for key in ('max', 'rms', 'ei', 'mean', 'std'):
+            assert_allclose(getattr(other, key), getattr(stats, key), rtol=1e-9, atol=1e-15,
+                            err_msg=f'{name}.{key}')
+    for joint, value in from_loop.chattering.items():
+        assert_allclose(from_bag.chattering[joint], value, rtol=1e-9)
+
+
+def test_pid_tracks_the_circle(runs):
+    # Behaviour, not a snapshot: on the coupled rig the joint errors stay within a few
+    # encoder steps and the path error well below the paper's PID figure (0.2 mm).
+    _, _, plain = runs
+    result = evaluate_recording(plain)
+    assert result.signals['path'].max < 0.2
+    for joint in ('joint1', 'joint2'):
+        assert result.signals[joint].max < 5 * np.pi * 1e-5
