@@ -7,7 +7,8 @@ _counter = itertools.count()
 
 
 def unique_domain_id():
-    """Return a ROS_DOMAIN_ID in 101..199 unique to this process and call.
+    """
+    Return a ROS_DOMAIN_ID in 101..199 unique to this process and call.
 
     Node tests use their own domain so parallel or leftover processes cannot cross-talk.
     """

@@ -25,7 +25,7 @@ STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
 @pytest.fixture(scope='module')
 def recording():
-    """Return the first SAMPLES samples of the coupled circle run (full reference kept)."""
+    """Return the shortened plain-loop recording the bags are written from."""
     full = run_plain_loop(get_experiment('flywheel-pid-circle-coupled'))
     cut = slice(0, SAMPLES)
     return Recording(joint_names=full.joint_names, times=full.times[cut],
