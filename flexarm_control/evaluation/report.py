@@ -53,8 +53,9 @@ def format_table(result, title: str = '') -> str:
     """
     rows = _table_rows(result)
     chatter = _chattering_rows(result)
+    chatter_header = (f'chattering (>{result.chattering_cutoff_hz:g} Hz)', 'unit', 'index')
     widths = [len(h) for h in _HEADER]
-    for row in rows + chatter:
+    for row in rows + chatter + ([chatter_header] if chatter else []):
         for column, cell in enumerate(row):
             widths[column] = max(widths[column], len(cell))
 
@@ -71,8 +72,7 @@ def format_table(result, title: str = '') -> str:
     lines += [line(row) for row in rows]
     if chatter:
         lines.append(separator)
-        lines.append(line((f'chattering (>{result.chattering_cutoff_hz:g} Hz)', 'unit',
-                           'index')))
+        lines.append(line(chatter_header))
         lines += [line(row) for row in chatter]
     return '\n'.join(lines)
 

@@ -1,0 +1,39 @@
+"""The flexarm command: experiment list, --json output, one-line errors."""
+
+import json
+
+import pytest
+
+from flexarm_control.cli import main
+
+
+def test_help_lists_experiments(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(['--help'])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    for name in ('flywheel-pid-circle-coupled', 'flywheel-pid-linear-uncoupled',
+                 'flywheel-pid-point-to-point-coupled'):
+        assert name in out
+
+
+def test_plain_run_writes_json_metrics(tmp_path, capsys):
+    out_json = tmp_path / 'm.json'
+    rc = main(['run', 'flywheel-pid-circle-coupled', '--plain', '--output',
+               str(tmp_path / 'run'), '--json', str(out_json)])
+    assert rc == 0
+    metrics = json.loads(out_json.read_text())
+    assert metrics['path']['unit'] == 'mm' and metrics['joint1']['unit'] == 'rad'
+    for signal in ('joint1', 'joint2', 'path'):
+        assert set(metrics[signal]) >= {'max', 'rms', 'ei', 'unit'}
+        assert 0.0 < metrics[signal]['rms'] <= metrics[signal]['max']
+    assert set(metrics['chattering_index']) >= {'joint1', 'joint2', 'unit', 'cutoff_hz'}
+    assert 'path' in capsys.readouterr().out
+
+
+def test_errors_are_one_line_with_nonzero_exit(tmp_path, capsys):
+    assert main(['evaluate', str(tmp_path / 'missing_bag')]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('flexarm:') and '\n' not in err
+    assert main(['run', 'no-such-experiment']) == 2
+    assert 'valid:' in capsys.readouterr().err
