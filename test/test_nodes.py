@@ -138,3 +138,30 @@ def test_missing_controller_gets_zero_effort_and_others_go_on(context):
         ex.shutdown()
         for n in (sim, ctrl, traj):
             n.destroy_node()
+
+
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
+def test_recorder_closes_bag_cleanly_on_signal(tmp_path, sig):
+    import os
+    import signal
+    from flexarm_control.evaluation.bag_reader import count_messages
+    bag = tmp_path / 'bag'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'flexarm_control.nodes.bag_recorder', '--ros-args',
+         '-p', f'bag_path:={bag}'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True, env={**os.environ, 'ROS_DOMAIN_ID': str(unique_domain_id())})
+    try:
+        end = time.monotonic() + 30.0
+        while not (bag / 'metadata.yaml').exists() and not list(bag.glob('*.mcap')) \
+                and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        proc.send_signal(getattr(signal, sig))
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert (bag / 'metadata.yaml').exists()
+    assert count_messages(str(bag)) == {'/joint_states': 0}
+    assert 'closed' in out

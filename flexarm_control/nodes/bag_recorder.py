@@ -10,6 +10,7 @@ are logged then.
 
 import importlib
 import os
+import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -81,7 +82,11 @@ class BagRecorderNode(Node):
         if self._writer is not None:
             self._writer.close()
             self._writer = None
-            self.get_logger().info(f'closed {self.bag_path}: {self.counts}')
+            text = f'closed {self.bag_path}: {self.counts}'
+            if self.context.ok():
+                self.get_logger().info(text)
+            else:  # after SIGINT/SIGTERM /rosout is gone; say it on stderr instead
+                print(f'[bag_recorder] {text}', file=sys.stderr, flush=True)
 
 
 def main(args=None):
