@@ -12,13 +12,12 @@ import importlib
 import os
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from flexarm_control.evaluation.typestore import flexarm_typestore
 from flexarm_control.ros_interface import qos
+from flexarm_control.ros_interface.node_main import run_node
 from flexarm_control.ros_interface.parameters import declare_checked, ParameterError
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -90,22 +89,9 @@ class BagRecorderNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BagRecorderNode()
-        rclpy.spin(node)
-    except ParameterError as exc:
-        rclpy.logging.get_logger('bag_recorder').fatal(str(exc))
-        raise SystemExit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Record until SIGINT/SIGTERM, then close the bag."""
+    return run_node(BagRecorderNode, 'bag_recorder', args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -16,14 +16,13 @@ or an unreadable bag is logged as an error and ``main`` returns exit code 1.
 
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from flexarm_control.evaluation.bag_evaluation import evaluate_bag, KINEMATICS
 from flexarm_control.evaluation.bag_reader import BagError
 from flexarm_control.evaluation.report import format_table
+from flexarm_control.ros_interface.node_main import run_node
 from flexarm_control.ros_interface.parameters import declare_checked, ParameterError
 from flexarm_msgs.msg import TrackingMetrics
 
@@ -151,22 +150,7 @@ class Evaluator(Node):
 
 def main(args=None):
     """Run the evaluator; return 1 on a bad parameter or an unreadable bag, else 0."""
-    rclpy.init(args=args)
-    node = None
-    exit_code = 0
-    try:
-        node = Evaluator()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BagError, ParameterError, ValueError) as exc:
-        rclpy.logging.get_logger(NODE_NAME).error(str(exc))
-        exit_code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return exit_code
+    return run_node(Evaluator, NODE_NAME, args, errors=(BagError, ValueError), error_code=1)
 
 
 if __name__ == '__main__':

@@ -12,8 +12,8 @@ Invalid input (NaN, a message without this joint, ragged arrays, stale stamps) i
 and counted, never turned into a command.
 """
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
+import sys
+
 from rclpy.node import Node
 
 from flexarm_control.controllers import (
@@ -21,6 +21,7 @@ from flexarm_control.controllers import (
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.conversions import (
     msg_ns, msg_seconds, trajectory_from_msg)
+from flexarm_control.ros_interface.node_main import run_node
 from flexarm_control.ros_interface.parameters import (
     DataclassParameters, declare_checked, ParameterError, refuse_changes)
 from flexarm_msgs.msg import ControllerState, JointCommand
@@ -195,21 +196,9 @@ class JointControllerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = JointControllerNode()
-        rclpy.spin(node)
-    except ParameterError as exc:
-        rclpy.logging.get_logger('joint_controller').fatal(str(exc))
-        raise SystemExit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Run one joint controller until shutdown."""
+    return run_node(JointControllerNode, 'joint_controller', args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -1,11 +1,12 @@
 """trajectory_publisher: publish an experiment's reference as a latched JointTrajectory."""
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
+import sys
+
 from rclpy.node import Node
 
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.conversions import trajectory_to_msg
+from flexarm_control.ros_interface.node_main import run_node
 from flexarm_control.ros_interface.parameters import declare_checked, ParameterError
 from flexarm_control.timing import seconds_to_stamp
 from flexarm_control.trajectories.flywheel_experiments import (
@@ -42,21 +43,9 @@ class TrajectoryPublisherNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = TrajectoryPublisherNode()
-        rclpy.spin(node)
-    except ParameterError as exc:
-        rclpy.logging.get_logger('trajectory_publisher').fatal(str(exc))
-        raise SystemExit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Publish the reference and keep it latched until shutdown."""
+    return run_node(TrajectoryPublisherNode, 'trajectory_publisher', args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -20,14 +20,17 @@ import math
 import time
 
 import numpy as np
+import sys
+
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.conversions import msg_ns, time_msg
+from flexarm_control.ros_interface.node_main import run_node
 from flexarm_control.ros_interface.parameters import (
     DataclassParameters, declare_checked, ParameterError)
 from flexarm_control.timing import sample_stamp, sample_time_ns
@@ -245,25 +248,18 @@ class PlantSimulatorNode(Node):
             pub.wait_for_all_acked(Duration(seconds=2.0))
 
 
+def _spin_until_done(node):
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while rclpy.ok() and not (node.done and node.exit_when_done):
+        executor.spin_once(timeout_sec=0.1)
+
+
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlantSimulatorNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not (node.done and node.exit_when_done):
-            executor.spin_once(timeout_sec=0.1)
-    except ParameterError as exc:
-        rclpy.logging.get_logger('plant_simulator').fatal(str(exc))
-        raise SystemExit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Simulate until ``duration`` (or shutdown)."""
+    return run_node(PlantSimulatorNode, 'plant_simulator', args,
+                    spin=_spin_until_done)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())
