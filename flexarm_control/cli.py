@@ -9,7 +9,6 @@ the evaluator alone.
 
 import argparse
 import datetime
-import json
 import os
 import sys
 import time
@@ -21,8 +20,8 @@ def _experiment_names():
 
 
 def _write_json(result, path):
-    with open(path, 'w') as f:
-        json.dump(result.to_json_dict(), f, indent=2)
+    from flexarm_control.evaluation.report import write_json
+    write_json(result, path)
     print(f'metrics written to {path}')
 
 
