@@ -18,7 +18,8 @@ import yaml
 from flexarm_control.controllers import (
     InvalidMeasurement, JointMeasurement, make_controller, ReferenceSample)
 from flexarm_control.evaluation.recording import Recording
-from flexarm_control.timing import sample_stamp, sample_time_ns, stamp_to_seconds
+from flexarm_control.timing import (
+    sample_stamp, sample_time_ns, seconds_to_stamp, stamp_to_seconds)
 from flexarm_control.trajectories import SampledTrajectory
 from flexarm_control.trajectories.flywheel_experiments import (
     default_kinematics, flywheel_reference_path, flywheel_trajectory, JOINT_NAMES,
@@ -125,11 +126,8 @@ def load_controllers(experiment):
 
 def as_transported(trajectory):
     """Round the trajectory's times to whole ns, exactly as a JointTrajectory carries them."""
-    times = []
-    for t in trajectory.times:
-        sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
-        times.append(stamp_to_seconds(sec, nsec))
-    return SampledTrajectory(trajectory.joint_names, np.array(times), trajectory.positions,
+    times = np.array([stamp_to_seconds(*seconds_to_stamp(t)) for t in trajectory.times])
+    return SampledTrajectory(trajectory.joint_names, times, trajectory.positions,
                              trajectory.velocities, trajectory.accelerations)
 
 

@@ -55,8 +55,6 @@ class JointControllerNode(Node):
             'trajectory_msgs/JointTrajectory reference (transient local)')
         command_topic = declare_checked(
             self, 'command_topic', '/joint_commands', 'flexarm_msgs/JointCommand output')
-        if sample_time <= 0.0:
-            raise ParameterError(f'parameter sample_time must be > 0 (got {sample_time})')
         law_cls, gains_cls = CONTROLLER_TYPES[ctype]
         self.controller_type = ctype
         self._gains = DataclassParameters(self, 'gains', gains_cls, on_change=self._set_gains)
@@ -71,7 +69,6 @@ class JointControllerNode(Node):
         self._reference = None
         self._reference_column = None
         self._reference_start = None
-        self._reference_stamp_zero = True
         self._pending = None
         self._hold_position = None
         self._last_ns = -1
@@ -106,9 +103,9 @@ class JointControllerNode(Node):
             return
         self._reference = traj
         self._reference_column = column
-        self._reference_stamp_zero = msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0
-        self._reference_start = None if self._reference_stamp_zero else msg_seconds(
-            msg.header.stamp)
+        # A zero stamp means "start now": at the first measurement after receipt.
+        stamp_zero = msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0
+        self._reference_start = None if stamp_zero else msg_seconds(msg.header.stamp)
         self.get_logger().info(f'reference: {len(msg.points)} points, '
                                f'{traj.duration:.3f} s')
         if self._pending is not None:

@@ -3,7 +3,7 @@
 import numpy as np
 
 from builtin_interfaces.msg import Duration, Time
-from flexarm_control.timing import stamp_to_ns, stamp_to_seconds
+from flexarm_control.timing import seconds_to_stamp, stamp_to_ns, stamp_to_seconds
 from flexarm_control.trajectories import SampledTrajectory
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -31,7 +31,7 @@ def trajectory_to_msg(trajectory: SampledTrajectory, start=(0, 0)) -> JointTraje
     points = []
     for t, p, v, a in zip(trajectory.times, trajectory.positions, trajectory.velocities,
                           trajectory.accelerations):
-        sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+        sec, nsec = seconds_to_stamp(t)
         points.append(JointTrajectoryPoint(
             positions=p.tolist(), velocities=v.tolist(), accelerations=a.tolist(),
             time_from_start=Duration(sec=sec, nanosec=nsec)))
