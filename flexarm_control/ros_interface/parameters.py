@@ -35,6 +35,19 @@ def _to_ros(value):
     return value
 
 
+def _set_range(desc, default, minimum, maximum, integer=False):
+    """Put [minimum, maximum] on a descriptor as an integer or floating-point range."""
+    if isinstance(default, bool):
+        return
+    if integer or isinstance(default, int):
+        hi = maximum if math.isfinite(maximum) else 2 ** 31 - 1
+        desc.integer_range = [IntegerRange(from_value=int(minimum), to_value=int(hi), step=1)]
+    else:
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(minimum), to_value=float(maximum), step=0.0)]
+    desc.additional_constraints = f'{minimum} <= value <= {maximum}'
+
+
 def descriptor_for(f, description=None, read_only=False):
     """Build the ParameterDescriptor of one dataclass field."""
     meta = f.metadata
@@ -42,16 +55,8 @@ def descriptor_for(f, description=None, read_only=False):
     if meta.get('unit'):
         text = f"{text} [{meta['unit']}]"
     desc = ParameterDescriptor(name=f.name, description=text, read_only=read_only)
-    default = _default(f)
     if 'min' in meta:
-        if meta.get('integer') or (isinstance(default, int) and not isinstance(default, bool)):
-            hi = meta['max'] if math.isfinite(meta['max']) else 2 ** 31 - 1
-            desc.integer_range = [IntegerRange(from_value=int(meta['min']), to_value=int(hi),
-                                               step=1)]
-        else:
-            desc.floating_point_range = [FloatingPointRange(
-                from_value=float(meta['min']), to_value=float(meta['max']), step=0.0)]
-        desc.additional_constraints = f"{meta['min']} <= value <= {meta['max']}"
+        _set_range(desc, _default(f), meta['min'], meta['max'], meta.get('integer', False))
     return desc
 
 
@@ -141,16 +146,7 @@ def declare_checked(node, name, default, description, minimum=None, maximum=None
     """
     desc = ParameterDescriptor(name=name, description=description, read_only=read_only)
     if minimum is not None:
-        hi = maximum if maximum is not None else math.inf
-        if isinstance(default, bool):
-            pass
-        elif isinstance(default, int):
-            desc.integer_range = [IntegerRange(
-                from_value=int(minimum), to_value=int(hi if math.isfinite(hi) else 2 ** 31 - 1),
-                step=1)]
-        else:
-            desc.floating_point_range = [FloatingPointRange(
-                from_value=float(minimum), to_value=float(hi), step=0.0)]
+        _set_range(desc, default, minimum, maximum if maximum is not None else math.inf)
     if choices:
         desc.additional_constraints = 'one of: ' + ', '.join(choices)
     try:
