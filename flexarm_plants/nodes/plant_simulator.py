@@ -145,9 +145,10 @@ class PlantSimulatorNode(Node):
         self.published += 1
         now = time.monotonic()
         self._published_at = now
-        self._published_wall[self.k * self.ts_ns] = now
-        if len(self._published_wall) > 200:
-            self._published_wall.pop(next(iter(self._published_wall)))
+        if self.mode == 'realtime':  # latency bookkeeping; lockstep needs only the last time
+            self._published_wall[self.k * self.ts_ns] = now
+            if len(self._published_wall) > 200:
+                self._published_wall.pop(next(iter(self._published_wall)))
 
     # -- inputs -------------------------------------------------------------------------
     def _on_command(self, msg):
