@@ -10,7 +10,6 @@ BAG`` runs the evaluator alone; ``flexarm design`` runs the controller design pr
 
 import argparse
 import dataclasses
-import datetime
 import math
 import os
 import sys
@@ -52,8 +51,9 @@ def _save_result(result, path):
     if isinstance(result, EvaluationResult):
         write_json(result, path)
     else:
+        from flexarm_control.provenance import provenance
         with open(path, 'w') as f:
-            json.dump(result, f, indent=2, default=float)
+            json.dump({**result, 'provenance': provenance()}, f, indent=2, default=float)
     print(f'metrics written to {path}')
 
 
@@ -71,9 +71,12 @@ def cmd_run(args):
     if args.stop_after is not None:
         experiment = dataclasses.replace(experiment, stop_after=args.stop_after)
     study = study_module(experiment.study)
-    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-    output = args.output or os.path.join('results', f'{experiment.name}-{stamp}')
-    os.makedirs(output, exist_ok=True)
+    from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
+    try:
+        output = output_folder(args.output, experiment.name, overwrite=args.overwrite)
+    except OutputFolderError as exc:
+        print(f'flexarm: {exc}', file=sys.stderr)
+        return 2
     t0 = time.monotonic()
     try:
         if args.plain:
@@ -87,7 +90,8 @@ def cmd_run(args):
             bag = run_through_ros(experiment, output, storage=args.storage,
                                   domain_id=args.domain_id, timeout=args.timeout,
                                   mode=args.mode, layout=args.layout,
-                                  command_delay_samples=args.delay)
+                                  command_delay_samples=args.delay,
+                                  overwrite=args.overwrite)
             print(f'bag: {bag}')
             recording = read_recording(bag)
         result = study.evaluate(experiment, recording)
@@ -108,10 +112,13 @@ def cmd_study(args):
     from flexarm_control.experiments import study_module
     from flexarm_control.experiments.ros_run import RunError
     from flexarm_control.experiments.study import run_study
+    from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
     study = study_module(args.study)
-    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
-    output = args.output or os.path.join('results', f'study-{args.study}-{stamp}')
-    os.makedirs(output, exist_ok=True)
+    try:
+        output = output_folder(args.output, f'study-{args.study}', overwrite=args.overwrite)
+    except OutputFolderError as exc:
+        print(f'flexarm: {exc}', file=sys.stderr)
+        return 2
     t0 = time.monotonic()
     try:
         run_study(study, output, through_ros=not args.plain, domain_id=args.domain_id,
@@ -149,11 +156,16 @@ def cmd_tune(args):
             return 2
         return cmd_tune_arm6(args)
     from flexarm_control.experiments import flywheel_tuning
-    output = args.output or os.path.join('results', 'tuning-flywheel')
+    from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
     t0 = time.monotonic()
     if args.pd_scale != 1.0 and not args.dry_run:
         print('flexarm: --pd-scale is a sensitivity study; use it with --dry-run',
               file=sys.stderr)
+        return 2
+    try:
+        output = output_folder(args.output, 'tuning-flywheel', overwrite=args.overwrite)
+    except OutputFolderError as exc:
+        print(f'flexarm: {exc}', file=sys.stderr)
         return 2
     flywheel_tuning.PD_SCALE = args.pd_scale
     try:
@@ -274,6 +286,8 @@ def build_parser():
     run.add_argument('experiment', help='experiment name (see the list below)')
     run.add_argument('--output', help='output folder (default results/<name>-<time>)')
     run.add_argument('--json', help='write the metrics as JSON to this file')
+    run.add_argument('--overwrite', action='store_true',
+                     help='write into a named --output that exists (its bag is replaced)')
     run.add_argument('--plain', action='store_true',
                      help='run the same classes in a plain Python loop, without ROS')
     run.add_argument('--storage', choices=['mcap', 'sqlite3'], default='mcap')
@@ -297,6 +311,8 @@ def build_parser():
                            'its tables and figures')
     study.add_argument('study', choices=list(STUDIES))
     study.add_argument('--output', help='output folder (default results/study-<name>-<time>)')
+    study.add_argument('--overwrite', action='store_true',
+                       help='write into a named --output that exists (its runs are replaced)')
     study.add_argument('--plain', action='store_true',
                        help='run the same classes in a plain Python loop, without ROS')
     study.add_argument('--domain-id', type=int, default=None,
@@ -321,7 +337,10 @@ def build_parser():
     tune.add_argument('--pd-scale', type=float, default=1.0,
                       help='scale the shared PD part\'s bandwidth (sensitivity study; '
                       'needs --dry-run)')
-    tune.add_argument('--output', help='folder for tuning.md (default results/tuning-flywheel)')
+    tune.add_argument('--output', help='folder for tuning.md (default '
+                      'results/tuning-flywheel-<time>)')
+    tune.add_argument('--overwrite', action='store_true',
+                      help='write into a named --output that exists')
     tune.set_defaults(func=cmd_tune)
     from flexarm_control.evaluation.evaluate_command import register_cli as add_evaluate
     add_evaluate(sub)

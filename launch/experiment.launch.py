@@ -15,7 +15,9 @@ gives the same samples; score the bag with ``flexarm evaluate <output>/bag``. Th
 shuts down by itself once the recorder holds every sample (lockstep) or the simulation has
 ended (real time, or ``record:=false``).
 
-Arguments: ``experiment``, ``output`` (default ``results/<experiment>-launch``), ``layout``
+Arguments: ``experiment``, ``output`` (default ``results/<experiment>-<YYYYmmdd-HHMMSS>``,
+so the same launch twice gives two bags; a named one that exists is refused unless
+``overwrite:=true``), ``overwrite``, ``layout``
 (``isolated``: one process per node; ``controllers``: the controllers share one;
 ``shared``: all in one), ``mode`` (``lockstep``/``realtime``), ``delay`` (computation delay
 in samples), ``command_path`` (``direct`` or ``mux``: through command_mux as a ros2_control
@@ -36,12 +38,14 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from flexarm_control.experiments import get_experiment
+from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
 from flexarm_control.experiments.ros_run import (
-    process_commands, plan_run, RECORDER, SIMULATOR_NODE)
+    process_commands, plan_run, RECORDER, RunError, SIMULATOR_NODE)
 
 ARGUMENTS = (
     ('experiment', 'flywheel-pid-circle-coupled', 'experiment name (flexarm list)'),
-    ('output', '', 'output folder (default results/<experiment>-launch)'),
+    ('output', '', 'output folder (default results/<experiment>-<time stamp>)'),
+    ('overwrite', 'false', 'write into a named output folder that exists (its bag replaced)'),
     ('layout', 'isolated', 'isolated, controllers or shared'),
     ('mode', 'lockstep', 'lockstep or realtime'),
     ('delay', '0', 'command_delay_samples'),
@@ -57,11 +61,19 @@ def _actions(context):
     experiment = get_experiment(arg['experiment'])
     if arg['stop_after']:
         experiment = dataclasses.replace(experiment, stop_after=float(arg['stop_after']))
-    output = arg['output'] or os.path.join('results', f'{experiment.name}-launch')
     record = arg['record'].lower() in ('1', 'true', 'yes')
-    plan = plan_run(experiment, os.path.abspath(output), storage=arg['storage'],
-                    mode=arg['mode'], command_delay_samples=int(arg['delay']),
-                    command_path=arg['command_path'], record=record)
+    overwrite = arg['overwrite'].lower() in ('1', 'true', 'yes')
+    try:
+        output = output_folder(arg['output'], experiment.name, knob='output:=',
+                               overwrite_knob='overwrite:=true', overwrite=overwrite)
+        plan = plan_run(experiment, os.path.abspath(output), storage=arg['storage'],
+                        mode=arg['mode'], command_delay_samples=int(arg['delay']),
+                        command_path=arg['command_path'], record=record,
+                        overwrite=overwrite)
+    except (OutputFolderError, RunError) as exc:
+        # launch prints it in one line ("Caught exception in launch ...: <this>")
+        raise RuntimeError(str(exc).replace('--output', 'output:=')) from None
+    print(f'[experiment.launch.py] output in {output}', flush=True)
     actions = []
     ends = None
     for process, group, argv in process_commands(plan, arg['layout']):

@@ -8,7 +8,8 @@ Usage (a real ROS 2 install, or the ros2 CLI of ``../shared/ros2-tools``)::
 It is ``experiment.launch.py experiment:=flywheel-pid-<trajectory>-<coupled|uncoupled>``
 (the plant starts where the reference starts, a bag is recorded into ``output``, the launch
 ends with the run); every other argument of that file (``layout``, ``mode``, ``delay``,
-``command_path``, ``record``, ``output``) passes through.
+``command_path``, ``record``, ``output``, ``overwrite``, ``stop_after``) passes through.
+Without ``output`` each launch writes a fresh ``results/<experiment>-<time stamp>``.
 """
 
 import os

@@ -28,3 +28,21 @@ def unique_domain_id():
 def _release_domain_ids():
     yield
     _reservations.close()
+
+
+# Modules whose results cannot depend on numpy's SIMD kernels: style checks, and ROS
+# plumbing that compares a run with another of the same process tree (lockstep = plain
+# loop, replay = recording, messages, signals, shutdown). `.ci/run` repeats every other
+# module (marker ``numerics``) with numpy's dispatch lowered, so a number that holds only on
+# one CPU fails in CI, not on a user's machine.
+PLUMBING = frozenset({
+    'test_flake8', 'test_pep257', 'test_nodes', 'test_shutdown', 'test_integration',
+    'test_ros2_cli', 'test_command_mux', 'test_goal_semantics', 'test_message_kinds',
+    'test_unclosed_bags', 'test_wire_format', 'test_cdr_decode', 'test_ros_lockstep',
+    'test_replay', 'test_evaluation_imports'})
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.module.__name__.rsplit('.', 1)[-1] not in PLUMBING:
+            item.add_marker(pytest.mark.numerics)

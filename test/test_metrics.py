@@ -308,7 +308,8 @@ def test_reports_written(tmp_path):
     assert csv_text.splitlines()[0].startswith('kind,name,unit,max')
     assert 'shoulder' in csv_text and 'chattering' in csv_text
     data = json.loads((tmp_path / 'r.json').read_text(encoding='utf-8'))
-    assert set(data) == {'shoulder', 'elbow', 'path', 'chattering_index'}
+    assert set(data) == {'shoulder', 'elbow', 'path', 'chattering_index', 'provenance'}
+    assert data['provenance']['numpy_simd']['baseline']  # where the numbers came from
     assert set(data['path']) == {'max', 'rms', 'ei', 'unit', 'mean', 'std'}
     assert_allclose(data['path']['ei'], result.signals['path'].ei, rtol=1e-15)
     assert set(data['chattering_index']) == {'shoulder', 'elbow', 'unit', 'cutoff_hz'}

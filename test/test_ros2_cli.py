@@ -230,3 +230,42 @@ def test_joint_controllers_launch_for_any_robot_under_a_namespace(tmp_path, env)
         assert '/rig/joint_states' in topics and '/rig/joint_commands' in topics
     finally:
         assert run.stop() == 0
+
+
+def _scores(bag):
+    from flexarm_control.evaluation.pipeline import evaluate_bag
+    return {name: (s.max, s.rms, s.ei)
+            for name, s in evaluate_bag(str(bag)).result.signals.items()}
+
+
+def test_the_same_launch_twice_gives_two_bags_each_scoring_as_the_plain_loop(tmp_path, env):
+    # ros2 launch in one folder, twice, no output:= (as a user re-runs it): each launch
+    # writes its own results/<experiment>-<time stamp>/, and each bag's metrics (the goal
+    # timed from the recorded reference) are the plain loop's.
+    from project_bags import write_project_bag
+    for _ in range(2):
+        done = subprocess.run(['ros2', 'launch', 'flexarm_control', 'flywheel_pid.launch.py',
+                               'layout:=shared', f'stop_after:={STOP_AFTER}'], cwd=tmp_path,
+                              capture_output=True, text=True, env=env, timeout=600)
+        assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    bags = sorted(tmp_path.glob('results/flywheel-pid-circle-coupled-*/bag'))
+    assert len(bags) == 2, bags
+    expected = _scores(write_project_bag(tmp_path / 'plain', _plain(
+        'flywheel-pid-circle-coupled')))
+    for bag in bags:
+        got = _scores(bag)
+        assert set(got) == set(expected)
+        for name in expected:  # lockstep = plain loop to 1e-9 per sample
+            assert_allclose(got[name], expected[name], rtol=0, atol=1e-9,
+                            err_msg=f'{bag} {name}')
+
+
+def test_a_named_launch_output_that_exists_is_refused_in_one_line(tmp_path, env):
+    (tmp_path / 'bag').mkdir()
+    done = subprocess.run(['ros2', 'launch', 'flexarm_control', 'experiment.launch.py',
+                           f'output:={tmp_path}'], capture_output=True, text=True, env=env,
+                          timeout=300)
+    out = done.stdout + done.stderr
+    assert done.returncode != 0
+    assert 'output:=' in out and 'overwrite:=true' in out and '--output' not in out, out
+    assert 'Traceback' not in out

@@ -30,6 +30,7 @@ from flexarm_control.evaluation.recording import (
     _CommandBuilder, _commands, COMMANDS_TOPIC, COUPLING_TORQUE_TOPIC, JOINT_STATES_TOPIC,
     REFERENCE_TOPIC)
 from flexarm_control.ros_interface.node_parameters import parse_parameters, PARAMETERS_TOPIC
+from flexarm_control.provenance import provenance
 from flexarm_control.timing import stamp_to_seconds
 
 __all__ = ['JointReplay', 'ReplayResult', 'recorded_parameters', 'replay_law',
@@ -423,7 +424,7 @@ def replay_law(bag_path, joints, controller=None, params_file=None):
 def write_replay_json(result, path):
     """Write :meth:`ReplayResult.to_json_dict` to ``path``."""
     with open(path, 'w', encoding='utf-8') as f:
-        json.dump(result.to_json_dict(), f, indent=2)
+        json.dump({**result.to_json_dict(), 'provenance': provenance()}, f, indent=2)
 
 
 def plot_replay(joint_replay, path):

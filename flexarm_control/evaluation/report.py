@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexarm_control.evaluation.results import save_results  # noqa: E402
+from flexarm_control.provenance import provenance  # noqa: E402
 
 __all__ = ['format_table', 'format_report', 'write_csv', 'write_json', 'write_markdown',
            'write_tables', 'plot_tracking', 'plot_error_histogram', 'write_reports',
@@ -125,7 +126,7 @@ def write_csv(result, path) -> None:
 
 def write_json(result, path) -> None:
     """
-    Write ``result.to_json_dict()`` as indented JSON.
+    Write ``result.to_json_dict()`` as indented JSON, with its ``provenance``.
 
     Parameters
     ----------
@@ -136,7 +137,8 @@ def write_json(result, path) -> None:
 
     """
     with open(os.fspath(path), 'w', encoding='utf-8') as stream:
-        json.dump(result.to_json_dict(), stream, indent=2, ensure_ascii=False)
+        json.dump({**result.to_json_dict(), 'provenance': provenance()}, stream, indent=2,
+                  ensure_ascii=False)
         stream.write('\n')
 
 

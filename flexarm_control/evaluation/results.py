@@ -19,6 +19,8 @@ import datetime
 import json
 import os
 
+from flexarm_control.provenance import provenance
+
 __all__ = ['RESULTS_FORMAT', 'RESULTS_FORMAT_VERSION', 'METRICS', 'results_record',
            'save_results', 'load_results', 'comparison', 'format_comparison',
            'write_comparison_csv', 'write_comparison_markdown', 'write_comparison_json']
@@ -60,6 +62,7 @@ def results_record(result, label, settings=None, notices=()):
         'chattering': {'unit': result.chattering_unit,
                        'cutoff_hz': float(result.chattering_cutoff_hz),
                        'values': {name: float(v) for name, v in result.chattering.items()}},
+        'provenance': provenance(),
     }
 
 

@@ -29,6 +29,7 @@ import ctypes.util
 from dataclasses import dataclass
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -235,7 +236,7 @@ class RunPlan:
 
 def plan_run(experiment, output_dir, storage='mcap', mode='lockstep', controller_state=True,
              command_delay_samples=0, realtime_options=None, command_path='direct',
-             record=True):
+             record=True, node_parameters=None, overwrite=False):
     """
     Write the parameter files of a run of ``experiment`` and return its :class:`RunPlan`.
 
@@ -244,7 +245,9 @@ def plan_run(experiment, output_dir, storage='mcap', mode='lockstep', controller
     ``/bag_recorder/ready``) that it has matched every publisher, so no sample can be
     lost to late discovery, however the nodes are started. The recorder finishes by
     itself: in lockstep once it holds every expected message, in real time after 1 s
-    without one.
+    without one. ``node_parameters`` (``{node name: {parameter: value}}``) overrides what
+    the plan gives a node (e.g. the trajectory publisher's ``publish_delay``).
+    ``overwrite`` replaces an existing bag of ``output_dir``; without it that is refused.
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {", ".join(MODES)} (got {mode!r})')
@@ -262,8 +265,12 @@ def plan_run(experiment, output_dir, storage='mcap', mode='lockstep', controller
     bag = os.path.join(output_dir, 'bag')
     log_dir = os.path.join(output_dir, 'logs')
     param_dir = os.path.join(output_dir, 'params')
-    if os.path.exists(bag):
-        raise RunError(f'{bag} exists already; choose another --output')
+    if os.path.lexists(bag):
+        if not overwrite:
+            raise RunError(f'{bag} exists already; choose another output folder or '
+                           f'overwrite it')
+        shutil.rmtree(bag) if os.path.isdir(bag) and not os.path.islink(bag) \
+            else os.remove(bag)
     os.makedirs(log_dir, exist_ok=True)
     os.makedirs(param_dir, exist_ok=True)
     reference_file = os.path.join(param_dir, 'reference.csv')
@@ -312,6 +319,15 @@ def plan_run(experiment, output_dir, storage='mcap', mode='lockstep', controller
         'expected_messages': ([counts[t] for t, _ in recorded] if mode == 'lockstep'
                               else [0]),
         'idle_timeout': 0.0 if mode == 'lockstep' else 1.0}
+    overrides = dict(node_parameters or {})
+    known = set(controllers) | {SIMULATOR_NODE, RECORDER, TRAJECTORY_PUBLISHER, MUX}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise ValueError(f'node_parameters: no node {", ".join(unknown)} in this run '
+                         f'(nodes: {", ".join(sorted(known))})')
+    for node, p in controllers.items():
+        p.update(overrides.get(node, {}))
+    recorder.update(overrides.get(RECORDER, {}))
     nodes = {}
     if record:
         nodes[RECORDER] = ('bag_recorder', _write_params(
@@ -320,20 +336,22 @@ def plan_run(experiment, output_dir, storage='mcap', mode='lockstep', controller
         plant_parameters.update({'wait_for_subscribers': len(controllers),
                                  'wait_for_truth_subscribers': 0, 'start_after': '',
                                  'start_delay': 1.0})
+    plant_parameters.update(overrides.get(SIMULATOR_NODE, {}))
     controller_file = os.path.join(param_dir, 'controllers.yaml')
     with open(controller_file, 'w') as f:
         yaml.safe_dump({node: {'ros__parameters': p} for node, p in controllers.items()}, f)
     nodes.update({node: ('joint_controller', controller_file) for node in controllers})
     nodes[TRAJECTORY_PUBLISHER] = ('trajectory_publisher', _write_params(
         os.path.join(param_dir, f'{TRAJECTORY_PUBLISHER}.yaml'), TRAJECTORY_PUBLISHER,
-        {'trajectory_file': reference_file}))
+        {'trajectory_file': reference_file, **overrides.get(TRAJECTORY_PUBLISHER, {})}))
     if command_path == 'mux':
         nodes[MUX] = ('command_mux', _write_params(
             os.path.join(param_dir, f'{MUX}.yaml'), MUX, {
                 'joints': list(plant.joint_names), 'input_topic': '/joint_commands',
                 'output_topic': GROUP_COMMAND[0], 'qos_profile': mode,
                 # Lockstep waits for every joint (the simulator's own watchdog decides).
-                'timeout': 30.0 if mode == 'lockstep' else 0.005}))
+                'timeout': 30.0 if mode == 'lockstep' else 0.005,
+                **overrides.get(MUX, {})}))
     nodes[SIMULATOR_NODE] = ('plant_simulator', _write_params(
         os.path.join(param_dir, f'{SIMULATOR_NODE}.yaml'), SIMULATOR_NODE,
         plant_parameters))
@@ -374,7 +392,8 @@ def process_commands(plan, layout):
 def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, timeout=900.0,
                     verbose=True, mode='lockstep', controller_state=True, layout='isolated',
                     command_delay_samples=0, realtime_options=None, on_start=None,
-                    command_path='direct', allow_dead=()):
+                    command_path='direct', allow_dead=(), node_parameters=None,
+                    overwrite=False):
     """
     Run ``experiment`` through the ROS nodes; return the recorded bag's path.
 
@@ -421,6 +440,10 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
     allow_dead : sequence of str
         Nodes whose process may die during the run (fault injection kills them); the run
         then does not wait for the recorder to hold every expected message.
+    node_parameters : dict, optional
+        ``{node name: {parameter: value}}`` over what the plan gives each node.
+    overwrite : bool
+        Replace an existing ``output_dir/bag`` (refused otherwise).
 
     Raises
     ------
@@ -431,7 +454,8 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
     plan = plan_run(experiment, output_dir, storage=storage, mode=mode,
                     controller_state=controller_state,
                     command_delay_samples=command_delay_samples,
-                    realtime_options=realtime_options, command_path=command_path)
+                    realtime_options=realtime_options, command_path=command_path,
+                    node_parameters=node_parameters, overwrite=overwrite)
     bag, log_dir = plan.bag, plan.log_dir
     env = dict(os.environ)
     if domain_id is not None:
@@ -465,7 +489,8 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
         while not events['ready'].wait(0.05):
             _check_running(procs)
             if time.monotonic() > ready_by:
-                raise RunError('the recorder did not match every publisher within 120 s:\n'
+                raise RunError('the recorder did not match every publisher and hold every '
+                               'latched message within 120 s:\n'
                                f'{by_node[RECORDER].tail()}')
         if on_start is not None:
             on_start({p.name: p.proc.pid for p in procs})

@@ -37,6 +37,7 @@ import os
 import time
 
 from flexarm_control.experiments import runner
+from flexarm_control.provenance import provenance
 
 
 @dataclass(frozen=True)
@@ -122,7 +123,10 @@ def write_tables(tables, output_dir):
     with open(paths['markdown'], 'w', encoding='utf-8') as f:
         f.write('\n'.join(tables.markdown))
     with open(paths['json'], 'w', encoding='utf-8') as f:
-        json.dump(tables.document, f, indent=tables.json_indent, default=float)
+        document = tables.document
+        if isinstance(document, dict):  # where the numbers came from (code, numpy, CPU)
+            document = {**document, 'provenance': provenance()}
+        json.dump(document, f, indent=tables.json_indent, default=float)
     fields = tables.csv_fields
     if fields is None:
         fields = sorted({k for r in tables.csv_rows for k in r}) or ['name']

@@ -67,7 +67,8 @@ class BagRecorderNode(Node):
             'topics subscribed transient-local (latched publishers)', read_only=True)
         expected = declare_checked(
             self, 'expected_publishers', [0], 'publishers each topic must have matched '
-            'before the recorder logs "ready:" (same order as topics; [0]: no wait)',
+            'before the recorder logs "ready:" (same order as topics; [0]: no wait); of a '
+            'latched topic it must also hold one message per expected publisher',
             read_only=True)
         expected_counts = declare_checked(
             self, 'expected_messages', [0], 'messages each topic is expected to carry: the '
@@ -109,6 +110,7 @@ class BagRecorderNode(Node):
         self._complete = not self._expects_messages
         self.counts = {}
         self._recorded = []
+        self._latched = set(latched) | {PARAMETERS_TOPIC}
         self._last_message = None
         for topic, type_name, cls, want in zip(topics, types, classes, expected):
             conn = self._writer.add_connection(topic, type_name, typestore=store)
@@ -122,7 +124,9 @@ class BagRecorderNode(Node):
             self._recorded.append((topic, sub, want))
         self.get_logger().info(f'recording {len(topics)} topics to {path} ({storage})')
         # A run starts only when every expected publisher has matched (a handshake: no
-        # sample can be lost to late discovery).
+        # sample can be lost to late discovery) and every latched message it expects is
+        # held: a reference recorded after the first sample would start the goal late in
+        # the bag (its receive stamp is when the goal starts), whatever the controllers did.
         # Steady clock: with use_sim_time there is no /clock before the run starts.
         # Latched: a simulator started with start_after:=<this node>/ready begins once the
         # recorder holds every publisher (nothing published before is lost).
@@ -154,8 +158,12 @@ class BagRecorderNode(Node):
         missing = [f'{topic} ({sub.get_publisher_count()}/{want})'
                    for topic, sub, want in self._recorded
                    if sub.get_publisher_count() < want]
-        if not missing:
-            self.get_logger().info('ready: every expected publisher matched')
+        unheld = [f'{topic} ({self.counts[topic]}/{want} messages)'
+                  for topic, _, want in self._recorded
+                  if topic in self._latched and self.counts[topic] < want]
+        if not missing and not unheld:
+            self.get_logger().info('ready: every expected publisher matched and every '
+                                   'latched message held')
             self._ready_pub.publish(Bool(data=True))
             self._ready_timer.cancel()
 

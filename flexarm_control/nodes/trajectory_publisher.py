@@ -8,6 +8,7 @@ trajectory CSV file (``trajectory_file``, see
 
 import sys
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from flexarm_control.ros_interface import qos
@@ -43,6 +44,10 @@ class TrajectoryPublisherNode(Node):
                                 read_only=True, nonempty=True)
         path = declare_checked(self, 'trajectory_file', '', 'trajectory CSV to publish '
                                'instead of the named trajectory (empty: none)', read_only=True)
+        delay = declare_checked(
+            self, 'publish_delay', 0.0, 'wall time between start-up and publishing, as a '
+            'planner that sends its goal late (0: at once) [s]', minimum=0.0, maximum=3600.0,
+            read_only=True)
         if path:
             try:
                 traj = read_trajectory_csv(path)
@@ -55,10 +60,23 @@ class TrajectoryPublisherNode(Node):
                                            duration if duration > 0 else None)
             except ValueError as exc:
                 raise ParameterError(f'parameter duration/sample_time: {exc}') from None
+        # The publisher exists (and matches) at once; the message may come later.
         self._pub = self.create_publisher(JointTrajectory, topic, qos.REFERENCE)
-        self._pub.publish(trajectory_to_msg(traj, seconds_to_stamp(start_time)))
-        self.get_logger().info(f'published {name}: {len(traj.times)} points, '
-                               f'{traj.duration:.3f} s on {topic}')
+        self._message = trajectory_to_msg(traj, seconds_to_stamp(start_time))
+        self._text = f'published {name}: {len(traj.times)} points, ' \
+            f'{traj.duration:.3f} s on {topic}'
+        if delay > 0:
+            self._timer = self.create_timer(
+                delay, self._publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._timer = None
+            self._publish()
+
+    def _publish(self):
+        if self._timer is not None:
+            self._timer.cancel()
+        self._pub.publish(self._message)
+        self.get_logger().info(self._text)
 
 
 def main(args=None):
