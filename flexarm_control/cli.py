@@ -16,14 +16,11 @@ import sys
 import time
 
 
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f'must be an integer >= 1 (got {text!r})')
-    return value
+def _cluster_argument(parser):
+    parser.add_argument('--cluster', default='local', metavar='local[:N]|tcp://HOST:PORT',
+                        help='where the runs execute: an embedded Dask cluster of N worker '
+                        'processes (default: one per core, on 127.0.0.1) or a running dask '
+                        'scheduler (docs/cluster.md)')
 
 
 def _experiment_names():
@@ -113,21 +110,33 @@ def cmd_study(args):
     from flexarm_control.experiments.ros_run import RunError
     from flexarm_control.experiments.study import run_study
     from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
+    from flexarm_control.cluster import ClusterError, parse_cluster
     study = study_module(args.study)
     try:
-        output = output_folder(args.output, f'study-{args.study}', overwrite=args.overwrite)
-    except OutputFolderError as exc:
+        parse_cluster(args.cluster)
+        output = output_folder(args.output, f'study-{args.study}', overwrite=args.overwrite,
+                               resume=args.resume)
+    except (OutputFolderError, ClusterError) as exc:
         print(f'flexarm: {exc}', file=sys.stderr)
         return 2
     t0 = time.monotonic()
     try:
-        run_study(study, output, through_ros=not args.plain, domain_id=args.domain_id,
-                  progress=print, layout=args.layout, jobs=args.jobs)
+        result = run_study(study, output, through_ros=not args.plain, cluster=args.cluster,
+                           progress=_progress(args), layout=args.layout, resume=args.resume)
     except (RunError, ValueError, OSError) as exc:
         print(f'flexarm: {exc}', file=sys.stderr)
         return 1
-    print(f'study {args.study}: {time.monotonic() - t0:.1f} s wall; results in {output}')
-    return 0
+    for failure in result.failures:
+        print(f'flexarm: run failed: {failure}', file=sys.stderr)
+    print(f'study {args.study}: {len(result.rows)} runs ({len(result.resumed)} resumed, '
+          f'{len(result.failures)} failed) in {time.monotonic() - t0:.1f} s wall; results '
+          f'in {output}')
+    return 1 if result.failures else 0
+
+
+def _progress(args):
+    # The bar on a terminal; one line per run in a log (CI, a batch job).
+    return True if sys.stderr.isatty() and not getattr(args, 'quiet', False) else print
 
 
 def cmd_tune_arm6(args):
@@ -169,7 +178,8 @@ def cmd_tune(args):
         return 2
     flywheel_tuning.PD_SCALE = args.pd_scale
     try:
-        flywheel_tuning.tune(args.laws or None, output_dir=output, write=not args.dry_run)
+        flywheel_tuning.tune(args.laws or None, output_dir=output, write=not args.dry_run,
+                             cluster=args.cluster)
     except ValueError as exc:
         print(f'flexarm: {exc}', file=sys.stderr)
         return 1
@@ -315,14 +325,13 @@ def build_parser():
                        help='write into a named --output that exists (its runs are replaced)')
     study.add_argument('--plain', action='store_true',
                        help='run the same classes in a plain Python loop, without ROS')
-    study.add_argument('--domain-id', type=int, default=None,
-                       help='first ROS_DOMAIN_ID of the parallel runs (default: ids '
-                       'reserved from ROS 2\'s domain coordinator)')
+    study.add_argument('--resume', action='store_true',
+                       help='continue an interrupted study in its --output: runs whose '
+                       'results exist are not run again')
     study.add_argument('--layout', choices=LAYOUTS, default='shared',
                        help='process layout of each run (default shared: fastest, same '
                        'lockstep results)')
-    study.add_argument('--jobs', type=_positive_int, default=2,
-                       help='runs at a time (default 2: one per core here)')
+    _cluster_argument(study)
     study.set_defaults(func=cmd_study)
     traj = sub.add_parser('trajectory', help='write an experiment\'s reference as a CSV '
                           'for trajectory_publisher (trajectory_file)')
@@ -341,6 +350,7 @@ def build_parser():
                       'results/tuning-flywheel-<time>)')
     tune.add_argument('--overwrite', action='store_true',
                       help='write into a named --output that exists')
+    _cluster_argument(tune)
     tune.set_defaults(func=cmd_tune)
     from flexarm_control.evaluation.evaluate_command import register_cli as add_evaluate
     add_evaluate(sub)

@@ -224,13 +224,13 @@ def test_bad_mujoco_kinematics_is_refused_in_one_line(spec, message):
 @pytest.fixture(scope='module')
 def study_runs():
     # The study's eight plain-loop runs, two at a time (as flexarm study arm6 --plain).
-    from flexarm_control.experiments.runner import run_many
+    from flexarm_control.experiments.execution import run_many
     out = {}
 
     def keep(e, rec, ev):
         out[(e.info['controller'], e.info['trajectory'])] = (e, rec, ev)
-    run_many(arm6.study_experiments(), keep, through_ros=False, jobs=2, progress=None,
-             evaluate=arm6.evaluate)
+    run_many(arm6.study_experiments(), keep, through_ros=False, cluster='local:2',
+             progress=None, evaluate=arm6.evaluate)
     return out
 
 

@@ -30,7 +30,7 @@ def test_the_study_covers_every_tuned_law_of_the_three_studies():
 
 def test_rows_are_the_study_metrics_of_the_delayed_plain_loop():
     name = 'cmm-flexible-ptc-93.8'
-    (row,) = delay_study.run_delay_study((0, 1), [name], jobs=1)
+    (row,) = delay_study.run_delay_study((0, 1), [name], cluster='local:1')
     e = cmm.get_experiment(name)
     direct = [cmm.evaluate(e, runner.run_plain_loop(e, command_delay_samples=d))
               ['contour']['max'] for d in (0, 1)]

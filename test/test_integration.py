@@ -250,9 +250,16 @@ def test_diagnostics_levels(controller):
         return c.spin(lambda: reports and ord(reports[-1].level) == wanted)
 
     def streaming_until(wanted, nan_every=0):
-        # Measurements keep coming while waiting (a stream, as from a robot): a burst
-        # would stall again after measurement_timeout, before a report could say OK.
+        # Measurements keep coming while waiting (a stream, as from a robot, at 200 Hz): a
+        # burst would stall again after measurement_timeout, before a report could say OK;
+        # a flood as fast as this process can publish would starve the controller's own
+        # timers on a loaded machine (seen with the suite beside another).
+        last = [0.0]
+
         def publish():
+            if time.monotonic() - last[0] < 0.005:
+                return
+            last[0] = time.monotonic()
             i = next(k)
             bad = nan_every and i % nan_every == 0
             js.publish(_joint_state(i, math.nan if bad else 0.0))

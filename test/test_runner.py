@@ -69,20 +69,6 @@ def test_plain_loop_honours_a_gain_override():
     assert_array_equal(a.position[:1], b.position[:1])
 
 
-def test_run_many_plain_hands_back_every_run():
-    exps = [flywheel.make_experiment('pid', 'point_to_point', c, settle_time=0.0)
-            for c in (True, False)]
-    seen = {}
-    runner.run_many(exps, lambda e, r, m: seen.__setitem__(e.name, (r, m)),
-                    through_ros=False, jobs=2, progress=None, evaluate=flywheel.evaluate)
-    assert set(seen) == {e.name for e in exps}
-    for e in exps:
-        recording, metrics = seen[e.name]
-        direct = runner.run_plain_loop(e)
-        assert_array_equal(recording.position, direct.position)
-        assert metrics.signals['joint1'].max > 0
-
-
 # ------------------------------------------- computation delay, schedules, replay (issue 10)
 DELAY_EXPERIMENTS = ['flywheel-pid-point-to-point-coupled', 'arm-gpi-omega1x-coulomb',
                      'cmm-flexible-ptc-93.8']

@@ -21,7 +21,8 @@ import sys
 
 import numpy as np
 
-from flexarm_control.experiments import cmm, flexible_arm, flywheel, runner
+from flexarm_control.experiments import cmm, flexible_arm, flywheel
+from flexarm_control.experiments.execution import run_many
 
 #: Ratio d=1 / d=0 of an error metric from which a law counts as "much worse".
 MUCH_WORSE = 2.0
@@ -116,7 +117,7 @@ def with_configs(experiment, configs):
     return replace(experiment, controller_config=config)
 
 
-def run_delay_study(delays=(0, 1), names=None, configs=None, jobs=2, progress=None):
+def run_delay_study(delays=(0, 1), names=None, configs=None, cluster='local', progress=None):
     """
     Run the delay study; return one row per experiment and metric.
 
@@ -128,8 +129,8 @@ def run_delay_study(delays=(0, 1), names=None, configs=None, jobs=2, progress=No
         Subset of :func:`experiments`.
     configs : dict, optional
         ``{committed controller config: replacement}`` (e.g. the ``*_delay1.yaml``).
-    jobs : int
-        Plain-loop runs at a time.
+    cluster : str or distributed.Client
+        Where the plain-loop runs execute (:mod:`flexarm_control.cluster`).
     progress : callable(str), optional
         One line per finished run.
 
@@ -143,10 +144,12 @@ def run_delay_study(delays=(0, 1), names=None, configs=None, jobs=2, progress=No
     table = experiments()
     chosen = [with_configs(table[n], configs or {}) for n in sorted(names or table)]
     results = {}
-    for d in delays:
-        runner.run_many(chosen, lambda e, r, m: results.__setitem__((e.name, d), m),
-                        through_ros=False, jobs=jobs, progress=progress,
-                        evaluate=evaluate, plain_options={'command_delay_samples': d})
+    from flexarm_control.cluster import open_client
+    with open_client(cluster) as client:  # one cluster for every delay
+        for d in delays:
+            run_many(chosen, lambda e, r, m: results.__setitem__((e.name, d), m),
+                     through_ros=False, cluster=client, progress=progress,
+                     evaluate=evaluate, plain_options={'command_delay_samples': d})
     rows = []
     for e in chosen:
         study, law = law_of(e)
@@ -199,7 +202,7 @@ def main(argv=None):
                         help='run other controller configs in place of the committed ones')
     parser.add_argument('--markdown', help='write the table to this file')
     parser.add_argument('--json', help='write the rows to this file')
-    parser.add_argument('--jobs', type=int, default=2)
+    parser.add_argument('--cluster', default='local', help='local[:N] or tcp://HOST:PORT')
     args = parser.parse_args(argv)
     try:
         if any(d < 0 for d in args.delays):
@@ -207,7 +210,7 @@ def main(argv=None):
         unknown = sorted(set(args.names or ()) - set(experiments()))
         if unknown:
             raise ValueError(f'unknown experiments: {", ".join(unknown)}')
-        rows = run_delay_study(args.delays, args.names, _configs(args.configs), args.jobs,
+        rows = run_delay_study(args.delays, args.names, _configs(args.configs), args.cluster,
                                progress=print)
     except (ValueError, OSError) as exc:
         print(f'delay_study: {exc}', file=sys.stderr)

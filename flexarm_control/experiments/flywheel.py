@@ -147,11 +147,10 @@ def write_reports(experiment, result, recording, output_dir):
     write(result, output_dir, title=experiment.name)
 
 
-def run_study(output_dir, through_ros=True, domain_id=None, progress=print, **options):
+def run_study(output_dir, through_ros=True, progress=True, **options):
     """Run the whole study (:mod:`~flexarm_control.experiments.flywheel_study`)."""
     from flexarm_control.experiments.flywheel_study import run_study as run
-    return run(output_dir, through_ros=through_ros, domain_id=domain_id, progress=progress,
-               **options)
+    return run(output_dir, through_ros=through_ros, progress=progress, **options)
 
 
 def forward_kinematics():

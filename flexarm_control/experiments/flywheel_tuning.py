@@ -27,6 +27,7 @@ import numpy as np
 import yaml
 
 from flexarm_control.experiments import flywheel, runner
+from flexarm_control.experiments.execution import run_many
 
 #: Chattering index (mean of the joints) above VIBRATION_RATIO x the PD-only one = vibration.
 VIBRATION_RATIO = 1.5
@@ -132,7 +133,7 @@ def _grid_experiment(law, index, values, directory):
                              info=dict(base.info, controller=law))
 
 
-def tune_law(law, jobs=2, progress=print, command_delay_samples=0):
+def tune_law(law, cluster='local', progress=print, command_delay_samples=0):
     """
     Sweep one law's grid; return (chosen values, rows of the sweep).
 
@@ -146,10 +147,10 @@ def tune_law(law, jobs=2, progress=print, command_delay_samples=0):
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         exps = [_grid_experiment(law, i, values, tmp) for i, values in enumerate(points)]
-        runner.run_many(exps, lambda e, r, m: results.__setitem__(e.name, m),
-                        through_ros=False, jobs=jobs, progress=None,
-                        evaluate=flywheel.evaluate,
-                        plain_options={'command_delay_samples': command_delay_samples})
+        run_many(exps, lambda e, r, m: results.__setitem__(e.name, m),
+                 through_ros=False, cluster=cluster, progress=None,
+                 evaluate=flywheel.evaluate,
+                 plain_options={'command_delay_samples': command_delay_samples})
     rows = []
     for e, values in zip(exps, points):
         m = results[e.name]
@@ -217,7 +218,7 @@ def sweep_markdown(law, rows, chosen):
     return lines + ['']
 
 
-def tune(laws=None, output_dir=None, write=True, jobs=2, progress=print,
+def tune(laws=None, output_dir=None, write=True, cluster='local', progress=print,
          command_delay_samples=0):
     """
     Tune every law (plain loop), write its config and the sweep tables.
@@ -236,7 +237,7 @@ def tune(laws=None, output_dir=None, write=True, jobs=2, progress=print,
     lines = ['# Flywheel tuning sweeps (circle, coupled, plain loop'
              + (f', computation delay {delay} sample(s))' if delay else ')'), '']
     for law in laws or GRIDS:
-        chosen, rows = tune_law(law, jobs=jobs, progress=progress,
+        chosen, rows = tune_law(law, cluster=cluster, progress=progress,
                                 command_delay_samples=delay)
         out[law] = (chosen, rows)
         lines += sweep_markdown(law, rows, chosen)

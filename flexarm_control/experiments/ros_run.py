@@ -393,7 +393,7 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
                     verbose=True, mode='lockstep', controller_state=True, layout='isolated',
                     command_delay_samples=0, realtime_options=None, on_start=None,
                     command_path='direct', allow_dead=(), node_parameters=None,
-                    overwrite=False):
+                    overwrite=False, extra_env=None):
     """
     Run ``experiment`` through the ROS nodes; return the recorded bag's path.
 
@@ -444,6 +444,9 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
         ``{node name: {parameter: value}}`` over what the plan gives each node.
     overwrite : bool
         Replace an existing ``output_dir/bag`` (refused otherwise).
+    extra_env : dict, optional
+        Environment variables for every node process (a cluster task sets
+        ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``).
 
     Raises
     ------
@@ -457,7 +460,7 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
                     realtime_options=realtime_options, command_path=command_path,
                     node_parameters=node_parameters, overwrite=overwrite)
     bag, log_dir = plan.bag, plan.log_dir
-    env = dict(os.environ)
+    env = dict(os.environ, **(extra_env or {}))
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')

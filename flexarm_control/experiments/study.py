@@ -23,8 +23,9 @@ study's friction identification; ``context`` is a :class:`StudyRun` without wall
 runs need, e.g. ``{'command_path': 'mux'}``) and ``write_reports(experiment, evaluation,
 recording, output_dir)`` (``flexarm run``'s per-run files).
 
-:func:`run_study` runs any such module: ``prepare``, every run (``jobs`` at a time, through
-ROS or the plain loop), then the tables and the figures. The helpers the tables share
+:func:`run_study` runs any such module: ``prepare``, every run (one task each on a Dask
+cluster, :mod:`flexarm_control.cluster`; through ROS or the plain loop), then the tables
+and the figures. The helpers the tables share
 (:func:`find_row`, :func:`format_fixed`, :func:`format_significant`) are here too.
 """
 
@@ -36,7 +37,6 @@ import math
 import os
 import time
 
-from flexarm_control.experiments import runner
 from flexarm_control.provenance import provenance
 
 
@@ -51,12 +51,11 @@ class StudyRun:
         The study's folder (ROS runs in ``runs/<experiment>/``).
     through_ros : bool
         Lockstep ROS runs, or the plain-Python loop.
-    domain_id : int or None
-        First ROS_DOMAIN_ID of the parallel runs.
-    jobs : int
-        Runs at a time.
-    progress : callable(str) or None
-        Receives one line per finished run.
+    cluster : str or distributed.Client
+        Where the runs execute (:mod:`flexarm_control.cluster`: ``local[:N]``,
+        ``tcp://HOST:PORT`` or an open Client).
+    progress : bool or callable(str) or None
+        The progress bar (True), one line per finished run, or nothing.
     layout : str
         Process layout of the ROS runs.
     runs : int
@@ -68,9 +67,8 @@ class StudyRun:
 
     output_dir: str
     through_ros: bool
-    domain_id: object = None
-    jobs: int = 2
-    progress: object = print
+    cluster: object = 'local'
+    progress: object = True
     layout: str = 'shared'
     runs: int = 0
     wall_s: float = 0.0
@@ -81,9 +79,10 @@ class StudyRun:
         return os.path.join(self.output_dir, 'runs')
 
     def run_many(self, experiments, on_result, evaluate=None, **options):
-        """Run experiments as the study runs its own (:func:`runner.run_many`)."""
-        runner.run_many(experiments, on_result, through_ros=self.through_ros,
-                        output_dir=self.runs_dir, domain_id=self.domain_id, jobs=self.jobs,
+        """Run experiments as the study runs its own (:func:`.execution.run_many`)."""
+        from flexarm_control.experiments.execution import run_many
+        return run_many(experiments, on_result, through_ros=self.through_ros,
+                        output_dir=self.runs_dir, cluster=self.cluster,
                         progress=self.progress, layout=self.layout, evaluate=evaluate,
                         **options)
 
@@ -155,36 +154,43 @@ def _split_selection(module, selection):
     return out
 
 
-def run_study(module, output_dir, through_ros=True, domain_id=None, progress=print, jobs=2,
-              layout='shared', **selection):
+def run_study(module, output_dir, through_ros=True, cluster='local', progress=True,
+              layout='shared', resume=False, **selection):
     """
     Run a whole study and write its tables and figures into ``output_dir``.
+
+    Each run is one task on the cluster; its table row and figure data are written to
+    ``runs/<experiment>/result.json`` and ``result.pkl`` as it completes, so nothing done
+    is lost: ``resume`` skips the runs whose results exist. A run that fails is reported
+    (``failures.json``) and the others go on; the tables then hold the runs that completed.
 
     Parameters
     ----------
     module : module or str
         The study module, or its command-line name.
     output_dir : str
-        Receives ``study.md``, ``study.json``, ``runs.csv``, the figures and (ROS)
-        ``runs/<experiment>/`` with each bag and its node logs.
+        Receives ``study.md``, ``study.json``, ``runs.csv``, the figures and
+        ``runs/<experiment>/`` (each run's result; ROS runs: its bag and node logs).
     through_ros : bool
         Lockstep runs through the nodes (default) or the plain-Python loop.
-    domain_id : int, optional
-        First ROS_DOMAIN_ID of the parallel runs (default: reserved ids).
-    progress : callable(str) or None
-        Receives one line per finished run.
-    jobs : int
-        Runs at a time (2: one per core of this machine).
+    cluster : str or distributed.Client
+        Where the runs execute: ``local[:N]`` (default: one worker per core),
+        ``tcp://HOST:PORT``, or an open Client (:mod:`flexarm_control.cluster`).
+    progress : bool or callable(str) or None
+        The progress bar, one line per finished run, or nothing.
     layout : {'shared', 'controllers', 'isolated'}
         Process layout of the ROS runs (:mod:`flexarm_control.experiments.ros_run`).
+    resume : bool
+        Keep the results of an earlier, interrupted run of this study in ``output_dir``.
     **selection
         The study's own options (e.g. ``laws``), each given to the hook
         (``study_experiments`` or ``prepare``) that takes it.
 
     Returns
     -------
-    list of dict
-        One row per run (``row``), in name order.
+    StudyResult
+        ``rows`` (one per completed run, in name order), ``failures`` and ``resumed``
+        (the runs taken from earlier results).
 
     Raises
     ------
@@ -192,39 +198,115 @@ def run_study(module, output_dir, through_ros=True, domain_id=None, progress=pri
         An option the study does not take.
 
     """
+    from flexarm_control.cluster import open_client
     if isinstance(module, str):
         from flexarm_control.experiments import study_module
         module = study_module(module)
     options = _split_selection(module, selection)
     os.makedirs(output_dir, exist_ok=True)
-    context = StudyRun(output_dir, bool(through_ros), domain_id, jobs, progress, layout)
-    t0 = time.monotonic()
-    prepare = _hook(module, 'prepare')
-    if prepare is not None:
-        prepare(context, **options['prepare'])
-    choose = _hook(module, 'study_experiments')
-    if choose is None:
-        table = module.experiments()
-        experiments = [table[name] for name in sorted(table)]
-    else:
-        experiments = list(choose(**options['study_experiments']))
-    row = _hook(module, 'row', lambda experiment, evaluation: evaluation)
-    trace = _hook(module, 'traces', lambda experiment, recording, evaluation: None)
-    rows, traces = [], {}
+    with open_client(cluster) as client:
+        context = StudyRun(output_dir, bool(through_ros), client, progress, layout)
+        t0 = time.monotonic()
+        prepare = _hook(module, 'prepare')
+        if prepare is not None:
+            prepare(context, **options['prepare'])
+        choose = _hook(module, 'study_experiments')
+        if choose is None:
+            table = module.experiments()
+            experiments = [table[name] for name in sorted(table)]
+        else:
+            experiments = list(choose(**options['study_experiments']))
+        row = _hook(module, 'row', lambda experiment, evaluation: evaluation)
+        trace = _hook(module, 'traces', lambda experiment, recording, evaluation: None)
+        rows, traces, resumed = [], {}, []
+        todo = []
+        for experiment in experiments:
+            done = load_run_result(context.runs_dir, experiment.name) if resume else None
+            if done is None:
+                todo.append(experiment)
+            else:
+                rows.append(done['row'])
+                traces.update(done['traces'] or {})
+                resumed.append(experiment.name)
+        if resumed and progress:
+            _say(progress, f'resuming: {len(resumed)} of {len(experiments)} runs have '
+                           'results already')
 
-    def on_result(experiment, recording, evaluation):
-        rows.append(row(experiment, evaluation))
-        traces.update(trace(experiment, recording, evaluation) or {})
+        def on_result(experiment, recording, evaluation):
+            result = {'row': row(experiment, evaluation),
+                      'traces': trace(experiment, recording, evaluation) or {}}
+            save_run_result(context.runs_dir, experiment.name, result)
+            rows.append(result['row'])
+            traces.update(result['traces'])
 
-    ros_options = dict(_hook(module, 'RUN_OPTIONS', None) or {}) if through_ros else {}
-    context.run_many(experiments, on_result, evaluate=module.evaluate,
-                     ros_options=ros_options)
+        ros_options = dict(_hook(module, 'RUN_OPTIONS', None) or {}) if through_ros else {}
+        failures = context.run_many(todo, on_result, evaluate=module.evaluate,
+                                    ros_options=ros_options, raise_failures=False,
+                                    label=f'study {getattr(module, "STUDY", "")}'.strip())
     rows.sort(key=lambda r: r['name'])
-    run = StudyRun(output_dir, context.through_ros, domain_id, jobs, progress, layout,
-                   runs=len(experiments), wall_s=time.monotonic() - t0)
-    write_tables(module.tables(rows, run), output_dir)
-    module.figures(rows, traces, output_dir)
-    return rows
+    with open(os.path.join(output_dir, 'failures.json'), 'w', encoding='utf-8') as f:
+        json.dump([{'name': x.name, 'error': x.error} for x in failures], f, indent=2)
+    run = StudyRun(output_dir, context.through_ros, cluster if isinstance(cluster, str)
+                   else 'client', progress, layout, runs=len(experiments),
+                   wall_s=time.monotonic() - t0)
+    if rows:
+        try:
+            write_tables(module.tables(rows, run), output_dir)
+            module.figures(rows, traces, output_dir)
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            if not failures:
+                raise
+            _say(progress or print, f'tables not written: they need every run ({exc}); '
+                                    'rerun the failed ones with --resume')
+    return StudyResult(rows, failures, resumed)
+
+
+@dataclass
+class StudyResult:
+    """What :func:`run_study` did: the rows, the failed runs, the resumed runs."""
+
+    rows: list
+    failures: list
+    resumed: list
+
+
+def _say(progress, text):
+    (progress if callable(progress) else print)(text)
+
+
+RESULT_PICKLE = 'result.pkl'
+
+
+def save_run_result(runs_dir, name, result):
+    """Write one run's row and figure data (``runs/<name>/result.json``, ``result.pkl``)."""
+    import pickle
+    folder = os.path.join(runs_dir, name)
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, 'result.json'), 'w', encoding='utf-8') as f:
+        json.dump({'row': result['row'], 'provenance': provenance()}, f, indent=2,
+                  default=_jsonable)
+    temporary = os.path.join(folder, RESULT_PICKLE + '.partial')
+    with open(temporary, 'wb') as f:
+        pickle.dump(result, f)
+    os.replace(temporary, os.path.join(folder, RESULT_PICKLE))  # whole or absent
+
+
+def load_run_result(runs_dir, name):
+    """Return a run's saved result, or None if it has none (or an unreadable one)."""
+    import pickle
+    path = os.path.join(runs_dir, name, RESULT_PICKLE)
+    try:
+        with open(path, 'rb') as f:
+            return pickle.load(f)
+    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError):
+        return None
+
+
+def _jsonable(value):
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return str(value)
 
 
 def study_runner(module_name):
@@ -237,12 +319,12 @@ def study_runner(module_name):
         The study module's ``__name__``.
 
     """
-    def run(output_dir, through_ros=True, domain_id=None, progress=print, jobs=2,
-            layout='shared', **selection):
+    def run(output_dir, through_ros=True, cluster='local', progress=True, layout='shared',
+            resume=False, **selection):
         import importlib
         return run_study(importlib.import_module(module_name), output_dir,
-                         through_ros=through_ros, domain_id=domain_id, progress=progress,
-                         jobs=jobs, layout=layout, **selection)
+                         through_ros=through_ros, cluster=cluster, progress=progress,
+                         layout=layout, resume=resume, **selection)
     run.__doc__ = (f'Run the whole study of ``{module_name}`` (see '
                    ':func:`flexarm_control.experiments.study.run_study`).')
     return run

@@ -1,0 +1,148 @@
+"""
+Run many tasks on Dask and hand each result back as it completes.
+
+A task that raises is reported with its error and the others go on; a worker that dies
+(killed, out of memory, its machine gone) has its tasks re-run on the others by the
+scheduler, so the results are those of a serial run. Nothing here knows what a task does
+(:mod:`flexarm_control.experiments.execution` makes one of each run).
+"""
+
+from dataclasses import dataclass
+import sys
+import time
+import uuid
+
+from .engine import open_client
+
+__all__ = ['run_tasks', 'RunFailure', 'RunFailures', 'ProgressBar']
+
+
+@dataclass
+class RunFailure:
+    """A run that did not complete: its name and the error, in one line."""
+
+    name: str
+    error: str
+
+    def __str__(self):
+        return f'{self.name}: {self.error}'
+
+
+class RunFailures(RuntimeError):
+    """Some runs failed (every other run completed and was handed back)."""
+
+    def __init__(self, failures):
+        self.failures = list(failures)
+        lines = '\n'.join(f'  {f}' for f in self.failures)
+        super().__init__(f'{len(self.failures)} run(s) failed:\n{lines}')
+
+
+class ProgressBar:
+    """
+    One bar over the tasks: done / running / failed, on the terminal (tqdm).
+
+    ``progress`` is True (the bar), a callable (one line per finished task, for logs) or
+    None/False (silent).
+    """
+
+    def __init__(self, total, progress, label='runs'):
+        self.total, self.done, self.failed = total, 0, 0
+        self._lines = progress if callable(progress) else None
+        self._bar = None
+        self._t0 = time.monotonic()
+        if progress is True:
+            from tqdm import tqdm
+            self._bar = tqdm(total=total, desc=label, unit='run', file=sys.stderr,
+                             dynamic_ncols=True)
+
+    def update(self, name, running, failed=False):
+        """Count a finished task; ``running``: tasks being processed now."""
+        self.done += 1
+        self.failed += bool(failed)
+        if self._bar is not None:
+            self._bar.set_postfix(running=running, failed=self.failed, refresh=False)
+            self._bar.update(1)
+        elif self._lines is not None:
+            state = 'FAILED ' if failed else ''
+            self._lines(f'[{self.done}/{self.total}] {state}{name} '
+                        f'({time.monotonic() - self._t0:.0f} s)')
+
+    def close(self):
+        """End the bar."""
+        if self._bar is not None:
+            self._bar.close()
+
+
+def _running(client):
+    try:
+        return sum(len(keys) for keys in client.processing().values())
+    except Exception:  # noqa: B902 - a count for the bar, never worth a failure
+        return -1
+
+
+def run_tasks(tasks, on_result, cluster='local', progress=True, raise_failures=True,
+              label='runs'):
+    """
+    Run tasks on a Dask cluster; hand each result to ``on_result`` as it completes.
+
+    Parameters
+    ----------
+    tasks : sequence of (name, function, args)
+        One task each: ``function(*args)`` runs in a worker process (the function and its
+        arguments are pickled there: module-level functions, picklable values).
+    on_result : callable(index, result)
+        Called in the calling thread as each task completes (in completion order), with
+        the task's position in ``tasks``.
+    cluster : str or distributed.Client
+        ``local``, ``local:N``, ``tcp://HOST:PORT`` (:mod:`.engine`) or an open Client.
+    progress : bool or callable(str) or None
+        The progress bar (True), one line per finished task (a callable), or nothing.
+    raise_failures : bool
+        After every task has ended, raise :class:`RunFailures` if any failed (else return
+        them).
+    label : str
+        The progress bar's label.
+
+    Returns
+    -------
+    list of RunFailure
+        The tasks that failed (empty when all completed).
+
+    """
+    from distributed import as_completed
+    tasks = list(tasks)
+    failures = []
+    if not tasks:
+        return failures
+    bar = ProgressBar(len(tasks), progress, label)
+    try:
+        with open_client(cluster) as client:
+            futures = {}
+            for index, (name, function, args) in enumerate(tasks):
+                future = client.submit(function, *args, key=f'{name}-{uuid.uuid4().hex[:8]}',
+                                       pure=False)
+                futures[future] = (index, name)
+            for future in as_completed(futures):
+                index, name = futures.pop(future)
+                try:
+                    result = future.result()
+                except Exception as exc:  # noqa: B902 - the task's own error, reported
+                    failures.append(RunFailure(name, _one_line(exc)))
+                    bar.update(name, _running(client), failed=True)
+                    continue
+                future.release()
+                bar.update(name, _running(client))
+                on_result(index, result)
+    finally:
+        bar.close()
+    if failures and raise_failures:
+        raise RunFailures(failures)
+    return failures
+
+
+def _one_line(exc):
+    text = ' '.join(str(exc).split()) or type(exc).__name__
+    name = type(exc).__name__
+    if name == 'KilledWorker':
+        return f'its worker died too often ({text})'
+    return text if name in ('RunError', 'ValueError', 'BagError') else f'{name}: {text}'

@@ -1,0 +1,189 @@
+"""
+Runs as Dask tasks: a local cluster, a scheduler with separate workers, failures, resume.
+
+Every number a cluster run gives must equal the serial run's on the same machine (the same
+code in another process), whatever happens to the workers. Everything listens on
+127.0.0.1 only.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from numpy.testing import assert_array_equal
+import pytest
+
+import cluster_study
+from flexarm_control import cli
+from flexarm_control.cluster import ClusterError, open_client, parse_cluster, RunFailures
+from flexarm_control.experiments import flywheel, runner
+from flexarm_control.experiments.execution import run_many
+from flexarm_control.experiments.study import load_run_result, run_study
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def serial_rows():
+    """The tiny study's rows, each run in this process (the reference)."""
+    rows = {}
+    for name, experiment in cluster_study.experiments().items():
+        recording = runner.run_plain_loop(experiment)
+        rows[name] = cluster_study.row(experiment, cluster_study.evaluate(experiment,
+                                                                          recording))
+    return rows
+
+
+@pytest.fixture(scope='module')
+def expected():
+    return serial_rows()
+
+
+@pytest.fixture(scope='module')
+def local_client():
+    with open_client('local:2') as client:
+        yield client
+
+
+def test_cluster_specs():
+    assert parse_cluster('local') == ('local', os.cpu_count())
+    assert parse_cluster('local:3') == ('local', 3)
+    assert parse_cluster('tcp://127.0.0.1:8786') == ('address', 'tcp://127.0.0.1:8786')
+    for bad in ('local:0', 'remote', 'tcp://host', '8786'):
+        with pytest.raises(ClusterError):
+            parse_cluster(bad)
+
+
+def test_local_cluster_binds_loopback_with_one_thread_per_worker(local_client):
+    info = local_client.scheduler_info()
+    assert info['address'].startswith('tcp://127.0.0.1:')
+    assert len(info['workers']) == 2
+    for address, worker in info['workers'].items():
+        assert address.startswith('tcp://127.0.0.1:')
+        assert worker['nthreads'] == 1
+
+
+def test_a_study_on_a_local_cluster_equals_the_serial_run(local_client, expected, tmp_path):
+    result = run_study(cluster_study, str(tmp_path), through_ros=False, cluster=local_client,
+                       progress=None)
+    assert not result.failures and not result.resumed
+    assert {r['name']: r for r in result.rows} == expected  # every number, exactly
+    for name in expected:  # each run's result written as it completed
+        assert json.loads((tmp_path / 'runs' / name / 'result.json').read_text())['row'] == \
+            expected[name]
+    assert json.loads((tmp_path / 'study.json').read_text())['rows'] == result.rows
+
+
+def test_resume_skips_the_runs_whose_results_exist(local_client, expected, tmp_path):
+    run_study(cluster_study, str(tmp_path), through_ros=False, cluster=local_client,
+              progress=None)
+    kept = sorted(expected)[:2]
+    for name in sorted(expected)[2:]:  # as if the study had been stopped after two runs
+        for leftover in (tmp_path / 'runs' / name).iterdir():
+            leftover.unlink()
+    traces_before = {n: load_run_result(str(tmp_path / 'runs'), n)['traces'][n] for n in kept}
+    result = run_study(cluster_study, str(tmp_path), through_ros=False, cluster=local_client,
+                       progress=None, resume=True)
+    assert sorted(result.resumed) == kept
+    assert {r['name']: r for r in result.rows} == expected
+    for name in kept:  # the figure data of the resumed runs came back too
+        assert_array_equal(cluster_study.figures.last_traces[name], traces_before[name])
+
+
+def test_a_failing_run_is_reported_and_the_rest_finish(local_client, tmp_path):
+    good = cluster_study.experiments()
+    bad = runner.Experiment(
+        'bad-gain', next(iter(good.values())).plant_config,
+        next(iter(good.values())).controller_config, next(iter(good.values())).trajectory,
+        controller_overrides=(('joint1_controller', 'gains.position_kp', -1.0),))
+    seen = {}
+    failures = run_many(list(good.values()) + [bad],
+                        lambda e, r, m: seen.__setitem__(e.name, m), through_ros=False,
+                        cluster=local_client, progress=None, raise_failures=False)
+    assert set(seen) == set(good)
+    assert [f.name for f in failures] == ['bad-gain']
+    assert 'position_kp' in failures[0].error and '\n' not in failures[0].error
+    with pytest.raises(RunFailures, match='bad-gain'):
+        run_many([bad], lambda *a: None, through_ros=False, cluster=local_client,
+                 progress=None)
+
+
+def test_a_killed_worker_has_its_run_done_elsewhere_with_the_same_numbers(tmp_path):
+    # Runs long enough that one is in progress when the first completes; its worker is
+    # then SIGKILLed. The nanny restarts it, the scheduler reruns the lost task.
+    experiments = [flywheel.make_experiment(law, 'point_to_point', c, settle_time=0.2)
+                   for law in ('pid', 'tarokh', 'dic') for c in (True, False)]
+    expected = {e.name: runner.run_plain_loop(e).position for e in experiments}
+    got, killed = {}, []
+    with open_client('local:2') as client:
+        def on_result(e, recording, _):
+            got[e.name] = recording.position
+            if killed:
+                return
+            busy = [w for w, keys in client.processing().items() if keys]
+            if busy:
+                pids = client.run(os.getpid, workers=[busy[0]])
+                os.kill(pids[busy[0]], signal.SIGKILL)
+                killed.append(busy[0])
+        failures = run_many(experiments, on_result, through_ros=False, cluster=client,
+                            progress=None)
+    assert killed, 'no worker was busy when the first run completed'
+    assert not failures and set(got) == set(expected)
+    for name in expected:
+        assert_array_equal(got[name], expected[name], err_msg=name)
+
+
+@pytest.fixture
+def scheduler_and_two_workers(tmp_path):
+    """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, as on two hosts."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [HERE] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    scheduler_file = tmp_path / 'scheduler.json'
+    procs = [subprocess.Popen(
+        [sys.executable, '-m', 'distributed.cli.dask_scheduler', '--host', '127.0.0.1',
+         '--port', '0', '--no-dashboard', '--scheduler-file', str(scheduler_file)],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True)]
+    try:
+        end = time.monotonic() + 60
+        while not scheduler_file.exists():
+            assert time.monotonic() < end and procs[0].poll() is None, 'no scheduler'
+            time.sleep(0.1)
+        address = json.loads(scheduler_file.read_text())['address']
+        for _ in range(2):
+            procs.append(subprocess.Popen(
+                [sys.executable, '-m', 'distributed.cli.dask_worker', address,
+                 '--nthreads', '1', '--nworkers', '1', '--host', '127.0.0.1',
+                 '--no-dashboard'], env=env, stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL, start_new_session=True))
+        yield address
+    finally:
+        for proc in reversed(procs):
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGTERM)
+        for proc in procs:
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def test_a_study_on_a_separate_scheduler_equals_the_serial_run(
+        scheduler_and_two_workers, expected, tmp_path):
+    address = scheduler_and_two_workers
+    assert address.startswith('tcp://127.0.0.1:')
+    with open_client(address) as client:
+        client.wait_for_workers(2, timeout=120)
+        result = run_study(cluster_study, str(tmp_path), through_ros=False, cluster=client,
+                           progress=None)
+    assert {r['name']: r for r in result.rows} == expected
+
+
+def test_flexarm_study_cli_refuses_a_bad_cluster_in_one_line(tmp_path, capsys):
+    assert cli.main(['study', 'cmm', '--plain', '--cluster', 'everywhere', '--output',
+                     str(tmp_path / 'x')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and '--cluster' in err[0]
