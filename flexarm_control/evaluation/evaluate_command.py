@@ -24,6 +24,7 @@ _EPILOG = """examples:
   flexarm evaluate robot.mcap --reference /arm/joint_trajectory --measured /joint_states \\
       --joints shoulder,elbow --time receive --output report/
   flexarm evaluate humble_bag --topic /arm/state --msg-path ~/ws/src
+  flexarm evaluate runs/ --recursive --csv fleet.csv   # every bag under runs/, merged
   flexarm results a.json b.json --metric rms,max --markdown comparison.md
 """
 
@@ -95,6 +96,46 @@ def _evaluate(args):
     return 0
 
 
+def _evaluate_fleet(args):
+    from flexarm_control.cluster import ClusterError, parse_cluster
+    from flexarm_control.evaluation import fleet
+    from flexarm_control.evaluation.options import (
+        check_options, check_output_paths, from_arguments, UsageError)
+    options, output = from_arguments(args)
+    check_options(options)
+    for key, flag in (('output_dir', '--output'), ('save_results', '--save-results')):
+        if output[key]:
+            raise UsageError(f'{flag} is for one bag; with --recursive write the merged '
+                             'table with --json, --csv or --markdown')
+    check_output_paths(output)
+    try:
+        parse_cluster(args.cluster)
+    except ClusterError as exc:
+        raise UsageError(str(exc)) from None
+    if not os.path.isdir(args.bag):
+        raise UsageError(f'{args.bag} is not a folder (--recursive evaluates every bag '
+                         'under one)')
+    progress = args.progress if args.progress is not None else sys.stderr.isatty()
+    records, failures = fleet.evaluate_fleet(args.bag, options, cluster=args.cluster,
+                                             progress=progress or None)
+    if records:
+        print(fleet.format_fleet_table(records))
+    for failure in failures:
+        print(f'flexarm: {failure.name}: {failure.error}', file=sys.stderr)
+    for key, write in (('json', lambda p: fleet.write_fleet_json(records, failures, p)),
+                       ('csv', lambda p: fleet.write_fleet_csv(records, p)),
+                       ('markdown', lambda p: fleet.write_fleet_markdown(records, failures,
+                                                                         p))):
+        if output[key]:
+            write(output[key])
+            print(f'merged table written to {output[key]}')
+    print(f'{len(records)} bags evaluated, {len(failures)} failed')
+    if not records:
+        return _fail(f'no bag under {args.bag} could be evaluated' if failures
+                     else f'no bags under {args.bag}')
+    return 0
+
+
 def _guarded(function, args):
     """Run a command; every failure becomes one line on stderr and a non-zero exit."""
     from flexarm_control.evaluation.errors import BagError
@@ -120,6 +161,8 @@ def cmd_evaluate(args):
     """Evaluate a bag; print the report; return the exit code."""
     if args.list_topics:
         return _guarded(_list_topics, args)
+    if args.recursive:
+        return _guarded(_evaluate_fleet, args)
     return _guarded(_evaluate, args)
 
 
@@ -169,6 +212,14 @@ def register_cli(subparsers):
     groups['output'].add_argument(
         '--progress', action=argparse.BooleanOptionalAction, default=None,
         help='progress bar on stderr (default: on a terminal, for long bags)')
+    fleet = ev.add_argument_group('fleet (every bag under a folder)')
+    fleet.add_argument('--recursive', action='store_true',
+                       help='BAG is a folder: evaluate every bag under it with the same '
+                            'options, one cluster task each; --json/--csv/--markdown write '
+                            'the merged table (a row per bag and signal)')
+    fleet.add_argument('--cluster', default='local', metavar='local[:N]|tcp://HOST:PORT',
+                       help='where the bags are evaluated with --recursive (default: one '
+                            'worker per core on 127.0.0.1)')
     ev.set_defaults(func=cmd_evaluate)
 
     res = subparsers.add_parser(
