@@ -134,6 +134,29 @@ def cmd_study(args):
     return 1 if result.failures else 0
 
 
+def cmd_sweep(args):
+    from flexarm_control.cluster import ClusterError, parse_cluster
+    from flexarm_control.experiments import sensitivity
+    from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
+    try:
+        parse_cluster(args.cluster)
+        output = output_folder(args.output, f'sweep-{args.sweep}', overwrite=args.overwrite,
+                               resume=args.resume)
+    except (OutputFolderError, ClusterError) as exc:
+        print(f'flexarm: {exc}', file=sys.stderr)
+        return 2
+    t0 = time.monotonic()
+    result = sensitivity.run_sweep(output, cluster=args.cluster, progress=_progress(args),
+                                   resume=args.resume)
+    for failure in result['failures']:
+        print(f'flexarm: run failed: {failure}', file=sys.stderr)
+    print('\n'.join(sensitivity.markdown(result['summary'], len(result['rows']))))
+    print(f'sweep {args.sweep}: {len(result["rows"])} runs ({len(result["resumed"])} resumed, '
+          f'{len(result["failures"])} failed) in {time.monotonic() - t0:.1f} s wall; '
+          f'results in {output}')
+    return 1 if result['failures'] else 0
+
+
 def _progress(args):
     # The bar on a terminal; one line per run in a log (CI, a batch job).
     return True if sys.stderr.isatty() and not getattr(args, 'quiet', False) else print
@@ -164,6 +187,8 @@ def cmd_tune(args):
                   file=sys.stderr)
             return 2
         return cmd_tune_arm6(args)
+    if args.search == 'optuna':
+        return cmd_tune_optuna(args)
     from flexarm_control.experiments import flywheel_tuning
     from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
     t0 = time.monotonic()
@@ -185,6 +210,44 @@ def cmd_tune(args):
         return 1
     print(f'tuning: {time.monotonic() - t0:.1f} s wall; sweep tables in '
           f'{os.path.join(output, "tuning.md")}')
+    return 0
+
+
+def cmd_tune_optuna(args):
+    from flexarm_control.cluster import ClusterError, parse_cluster
+    from flexarm_control.experiments import gain_search
+    from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
+    objectives = [o.strip() for o in args.objectives.split(',') if o.strip()]
+    bad = [o for o in objectives if o not in gain_search.OBJECTIVES]
+    if args.study != 'flywheel' or bad or not 1 <= len(objectives) <= 2 or not args.laws:
+        print('flexarm: --search optuna: tune flywheel --laws LAW.. with --objectives one or '
+              f'two of {",".join(gain_search.OBJECTIVES)}', file=sys.stderr)
+        return 2
+    try:
+        parse_cluster(args.cluster)
+        output = output_folder(args.output, 'gain-search', overwrite=args.overwrite)
+    except (OutputFolderError, ClusterError) as exc:
+        print(f'flexarm: {exc}', file=sys.stderr)
+        return 2
+    t0 = time.monotonic()
+    from flexarm_control.cluster import open_client
+    with open_client(args.cluster) as client:
+        for law in args.laws:
+            trials, committed = gain_search.search(
+                law, args.trials, objectives, seed=args.seed, cluster=client,
+                progress=print)
+            paths = gain_search.write_front(law, trials, committed, objectives, output)
+            front = [t for t in trials if t.on_front]
+            print(f'{law}: {len(front)} Pareto points of {len(trials)} trials '
+                  f'({sum(t.refused is not None for t in trials)} refused); '
+                  f'{", ".join(paths)}')
+            if args.apply is not None:
+                try:
+                    print(f'  wrote {gain_search.apply_front_point(law, trials, args.apply)}')
+                except ValueError as exc:
+                    print(f'flexarm: {exc}', file=sys.stderr)
+                    return 1
+    print(f'gain search: {time.monotonic() - t0:.1f} s wall; results in {output}')
     return 0
 
 
@@ -333,6 +396,16 @@ def build_parser():
                        'lockstep results)')
     _cluster_argument(study)
     study.set_defaults(func=cmd_study)
+    sweep = sub.add_parser('sweep', help='run a parameter sweep on the cluster and map '
+                           'where a published claim holds')
+    sweep.add_argument('sweep', choices=['flywheel-sensitivity'])
+    sweep.add_argument('--output', help='output folder (default results/sweep-<name>-<time>)')
+    sweep.add_argument('--overwrite', action='store_true',
+                       help='write into a named --output that exists')
+    sweep.add_argument('--resume', action='store_true',
+                       help='continue an interrupted sweep in its --output')
+    _cluster_argument(sweep)
+    sweep.set_defaults(func=cmd_sweep)
     traj = sub.add_parser('trajectory', help='write an experiment\'s reference as a CSV '
                           'for trajectory_publisher (trajectory_file)')
     traj.add_argument('experiment')
@@ -350,6 +423,16 @@ def build_parser():
                       'results/tuning-flywheel-<time>)')
     tune.add_argument('--overwrite', action='store_true',
                       help='write into a named --output that exists')
+    tune.add_argument('--search', choices=['grid', 'optuna'], default='grid',
+                      help='grid: the tuning procedure (docs/tuning.md); optuna: a '
+                      'multi-objective search writing pareto_<law>.csv/png under --output')
+    tune.add_argument('--trials', type=int, default=64, help='optuna: trials per law')
+    tune.add_argument('--seed', type=int, default=0, help='optuna: sampler seed')
+    tune.add_argument('--objectives', default='rms,chattering',
+                      help='optuna: two of rms,max,chattering (path error mm; index N m)')
+    tune.add_argument('--apply', type=int, metavar='INDEX', default=None,
+                      help='optuna: write Pareto point INDEX into config/ (default: nothing '
+                      'outside --output)')
     _cluster_argument(tune)
     tune.set_defaults(func=cmd_tune)
     from flexarm_control.evaluation.evaluate_command import register_cli as add_evaluate

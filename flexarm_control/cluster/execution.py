@@ -74,8 +74,11 @@ class ProgressBar:
 
 
 def _running(client):
+    # Tasks the workers hold, at most one per thread (the rest wait in a worker's queue).
     try:
-        return sum(len(keys) for keys in client.processing().values())
+        threads = client.nthreads()
+        return sum(min(len(keys), threads.get(worker, 1))
+                   for worker, keys in client.processing().items())
     except Exception:  # noqa: B902 - a count for the bar, never worth a failure
         return -1
 

@@ -20,19 +20,21 @@ __all__ = ['run_many', 'plain_run', 'ros_run', 'DISCOVERY_ENV']
 DISCOVERY_ENV = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
 
 
-def plain_run(experiment, evaluate=None, options=None):
+def plain_run(experiment, evaluate=None, options=None, keep_recording=True):
     """
     Run ``experiment`` in the plain loop; return ``(recording, evaluation)``.
 
     ``options``: keyword arguments of
-    :func:`~flexarm_control.experiments.runner.run_plain_loop`.
+    :func:`~flexarm_control.experiments.runner.run_plain_loop`. ``keep_recording=False``
+    returns None for the recording (only the evaluation travels back to the client).
     """
     from flexarm_control.experiments.runner import run_plain_loop
     recording = run_plain_loop(experiment, **(options or {}))
-    return recording, (evaluate(experiment, recording) if evaluate else None)
+    evaluation = evaluate(experiment, recording) if evaluate else None
+    return (recording if keep_recording else None), evaluation
 
 
-def ros_run(experiment, output_dir, evaluate=None, options=None):
+def ros_run(experiment, output_dir, evaluate=None, options=None, keep_recording=True):
     """
     Run ``experiment`` through the ROS nodes; return ``(recording, evaluation)``.
 
@@ -52,13 +54,14 @@ def ros_run(experiment, output_dir, evaluate=None, options=None):
                               domain_id=domain_id, verbose=False, extra_env=extra_env,
                               **options)
     recording = read_recording(bag)
-    return recording, (evaluate(experiment, recording) if evaluate else None)
+    evaluation = evaluate(experiment, recording) if evaluate else None
+    return (recording if keep_recording else None), evaluation
 
 
 def run_many(experiments, on_result, through_ros=True, output_dir=None, cluster='local',
              progress=True, storage='mcap', timeout=900.0, evaluate=None,
              controller_state=False, layout='shared', plain_options=None, ros_options=None,
-             raise_failures=True, label='runs'):
+             raise_failures=True, label='runs', keep_recording=True):
     """
     Run experiments as tasks on a Dask cluster; hand each result to ``on_result``.
 
@@ -80,8 +83,9 @@ def run_many(experiments, on_result, through_ros=True, output_dir=None, cluster=
         Of the ROS runs (:func:`~flexarm_control.experiments.ros_run.run_through_ros`).
     evaluate : callable(experiment, recording), optional
         Evaluated in the worker.
-    plain_options : dict, optional
-        Keyword arguments of the plain loop, e.g. ``{'command_delay_samples': 1}``.
+    plain_options : dict or callable(experiment) -> dict, optional
+        Keyword arguments of the plain loop, e.g. ``{'command_delay_samples': 1}`` (a
+        callable gives each run its own, e.g. a sweep's delay).
     ros_options : dict, optional
         Further keyword arguments of the ROS runs, e.g. ``{'command_path': 'mux'}``.
     raise_failures : bool
@@ -89,6 +93,9 @@ def run_many(experiments, on_result, through_ros=True, output_dir=None, cluster=
         :class:`~flexarm_control.cluster.RunFailures` if any failed (else return them).
     label : str
         The progress bar's label.
+    keep_recording : bool
+        Send each run's recording back (False: ``on_result`` gets None for it; a sweep
+        that needs only the evaluation moves a few numbers instead of the samples).
 
     Returns
     -------
@@ -103,9 +110,12 @@ def run_many(experiments, on_result, through_ros=True, output_dir=None, cluster=
         options = dict(storage=storage, timeout=timeout, controller_state=controller_state,
                        layout=layout, **(ros_options or {}))
         folder = os.path.abspath(output_dir)
-        tasks = [(e.name, ros_run, (e, folder, evaluate, options)) for e in experiments]
+        tasks = [(e.name, ros_run, (e, folder, evaluate, options, keep_recording))
+                 for e in experiments]
     else:
-        tasks = [(e.name, plain_run, (e, evaluate, plain_options)) for e in experiments]
+        per_run = plain_options if callable(plain_options) else (lambda e: plain_options)
+        tasks = [(e.name, plain_run, (e, evaluate, per_run(e), keep_recording))
+                 for e in experiments]
 
     def deliver(index, result):
         recording, evaluation = result

@@ -1,0 +1,212 @@
+"""
+Benchmark: a 64-run plain-loop sweep serially, on ``local:2`` and on a separate cluster.
+
+Measured in one run, on one machine (this machine's two cores):
+
+* ``serial_s``: the 64 runs one after the other in this process (the baseline);
+* ``local_s``: the same runs as tasks on an embedded ``LocalCluster`` of 2 workers;
+* ``cluster_s``: the same runs on a ``dask scheduler`` with two ``dask worker`` processes
+  started separately on 127.0.0.1, as two machines would be;
+* ``startup_s``: the cluster start-up (the slower of the two; workers up and their
+  imports done), timed apart and not in the others;
+* ``speedup`` = serial_s / min(local_s, cluster_s), ``efficiency`` = speedup / 2;
+* ``identical``: every number of every run (positions, commands, metrics) equal to the
+  serial run's, in both clusters;
+* ``kill_s`` / ``kill_identical``: ``local:2`` again with one worker SIGKILLed while it
+  runs a task (the nanny restarts it, the scheduler reruns the task).
+
+Each time is the best of ``--repeats`` (default 3) interleaved repeats: this VM's speed
+drifts within minutes, and interleaving gives each mode the same drift.
+
+Usage: ``python benchmarks/scale_out.py [--repeats 3] [--runs 64] [--json F]``
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def sweep(runs):
+    """Return ``runs`` short flywheel runs: 4 laws x spring on/off x durations."""
+    from flexarm_control.experiments import flywheel
+    out = []
+    laws = ('pid', 'tarokh', 'dic', 'ddic')
+    per = max(1, runs // (2 * len(laws)))
+    for law in laws:
+        for coupled in (True, False):
+            base = flywheel.make_experiment(law, 'circle', coupled, settle_time=0.0)
+            for i in range(per):
+                out.append(dataclasses.replace(base, name=f'{base.name}-{i}',
+                                               stop_after=0.6 + 0.05 * i))
+    return out[:runs]
+
+
+def evaluate(experiment, recording):
+    """Metrics of one run (run in the worker)."""
+    from flexarm_control.experiments import flywheel
+    return flywheel.evaluate(experiment, recording)
+
+
+def fingerprint(recording, evaluation):
+    """Every number of a run, for the identity check."""
+    numbers = [recording.position.ravel(), recording.command.ravel()]
+    for stats in evaluation.signals.values():
+        numbers.append(np.array([stats.max, stats.rms, stats.ei, stats.mean, stats.std]))
+    return np.concatenate(numbers)
+
+
+def run_serial(experiments):
+    from flexarm_control.experiments.runner import run_plain_loop
+    t0 = time.monotonic()
+    out = {e.name: fingerprint(r, evaluate(e, r))
+           for e, r in ((e, run_plain_loop(e)) for e in experiments)}
+    return time.monotonic() - t0, out
+
+
+def run_on(where, experiments, kill=False):
+    """Run on a cluster (one client at a time in this process: two confuse its loop)."""
+    from distributed import Client
+    with Client(where) as client:
+        client.wait_for_workers(2)
+        return _run_on(client, experiments, kill)
+
+
+def _run_on(client, experiments, kill):
+    from flexarm_control.experiments.execution import run_many
+    out, killed = {}, []
+
+    def on_result(e, recording, evaluation):
+        out[e.name] = fingerprint(recording, evaluation)
+        if kill and not killed:
+            busy = [w for w, keys in client.processing().items() if keys]
+            if busy:
+                pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+    t0 = time.monotonic()
+    run_many(experiments, on_result, through_ros=False, cluster=client, progress=None,
+             evaluate=evaluate)
+    return time.monotonic() - t0, out, bool(killed)
+
+
+def _warm(client):
+    # Imports happen once per worker process: start-up, not sweep time.
+    client.run(lambda: __import__('flexarm_control.experiments.runner'))
+
+
+def start_local():
+    from distributed import Client, LocalCluster
+    t0 = time.monotonic()
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                           host='127.0.0.1', dashboard_address='127.0.0.1:0')
+    with Client(cluster) as client:
+        client.wait_for_workers(2)
+        _warm(client)
+    return cluster, time.monotonic() - t0
+
+
+def start_separate(folder):
+    """A scheduler and two worker processes on loopback; returns (address, procs, seconds)."""
+    from distributed import Client
+    here = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [here] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    t0 = time.monotonic()
+    file = os.path.join(folder, 'scheduler.json')
+    procs = [subprocess.Popen([sys.executable, '-m', 'distributed.cli.dask_scheduler',
+                               '--host', '127.0.0.1', '--port', '0', '--no-dashboard',
+                               '--scheduler-file', file], env=env, start_new_session=True,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    while not os.path.exists(file):
+        time.sleep(0.05)
+    with open(file) as f:
+        address = json.load(f)['address']
+    for _ in range(2):
+        procs.append(subprocess.Popen(
+            [sys.executable, '-m', 'distributed.cli.dask_worker', address, '--nthreads', '1',
+             '--host', '127.0.0.1', '--no-dashboard'], env=env, start_new_session=True,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    with Client(address) as client:
+        client.wait_for_workers(2)
+        _warm(client)
+    return address, procs, time.monotonic() - t0
+
+
+def stop(procs):
+    for proc in reversed(procs):
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGTERM)
+    for proc in procs:
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+def same(a, b):
+    return set(a) == set(b) and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+
+
+def main(argv=None):
+    """Measure and print the table; ``--json F`` writes the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--runs', type=int, default=64)
+    parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--json', help='write the figures to this file')
+    args = parser.parse_args(argv)
+    experiments = sweep(args.runs)
+    times = {'serial': [], 'local': [], 'cluster': [], 'kill': []}
+    identical = kill_identical = True
+    killed_any = False
+    with tempfile.TemporaryDirectory() as folder:
+        local_cluster, local_startup = start_local()
+        address, procs, separate_startup = start_separate(folder)
+        try:
+            for repeat in range(args.repeats):
+                serial_s, reference = run_serial(experiments)
+                local_s, got, _ = run_on(local_cluster, experiments)
+                identical &= same(got, reference)
+                cluster_s, got, _ = run_on(address, experiments)
+                identical &= same(got, reference)
+                kill_s, got, killed = run_on(local_cluster, experiments, kill=True)
+                kill_identical &= same(got, reference)
+                killed_any |= killed
+                for key, value in (('serial', serial_s), ('local', local_s),
+                                   ('cluster', cluster_s), ('kill', kill_s)):
+                    times[key].append(value)
+                print(f'repeat {repeat}: serial {serial_s:.2f} s, local:2 {local_s:.2f} s, '
+                      f'scheduler+2 workers {cluster_s:.2f} s, one worker killed '
+                      f'{kill_s:.2f} s', flush=True)
+        finally:
+            stop(procs)
+            local_cluster.close()
+    best = {k: min(v) for k, v in times.items()}
+    speedup = best['serial'] / min(best['local'], best['cluster'])
+    figures = {'runs': len(experiments), 'repeats': args.repeats,
+               'serial_s': best['serial'], 'local_s': best['local'],
+               'cluster_s': best['cluster'], 'startup_s': max(local_startup, separate_startup),
+               'speedup': speedup, 'efficiency': speedup / 2.0, 'identical': bool(identical),
+               'kill_s': best['kill'], 'kill_identical': bool(kill_identical and killed_any),
+               'all_s': times}
+    for key in ('serial_s', 'local_s', 'cluster_s', 'startup_s', 'kill_s'):
+        print(f'{key:>10}: {figures[key]:8.2f}')
+    print(f'   speedup: {speedup:8.2f}  (efficiency {speedup / 2:.2f} on 2 workers)')
+    print(f' identical: {identical}; with a worker killed: {figures["kill_identical"]}')
+    if args.json:
+        from flexarm_control.provenance import provenance
+        with open(args.json, 'w') as f:
+            json.dump({**figures, 'provenance': provenance()}, f, indent=2)
+        print(f'written to {args.json}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
