@@ -27,10 +27,15 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>domain_coordinator</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-psutil</exec_depend>
+  <!-- dask, distributed (the cluster engine) and optuna (gain search) have no rosdep keys
+       for Jazzy's platforms: pip install -r requirements-extra.txt (pinned). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
