@@ -41,14 +41,15 @@ printed plant equals the SI plant divided by :func:`printed_output_unit` ``= N *
 between lbf ft and N m, so poles and zeros are unit-independent. See ``docs/cmm.md``.
 """
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 import math
 from typing import Tuple
 
 import numpy as np
 from scipy.linalg import expm
 
-from flexarm_plants.plant_interface import NoiseStream, Plant
+from flexarm_plants.plant_interface import (
+    is_real_number, NoiseStream, param, Plant, PlantParams)
 
 # ---------------------------------------------------------------- unit conversion (once)
 SLUG_TO_KG = 14.593903          # 1 slug in kg
@@ -81,29 +82,10 @@ TABLE1_IMPERIAL = {
 TABLE1_SCREW_INERTIA = 0.2 * SLUG_FT2_TO_KG_M2
 
 _DRIVES = ('rigid', 'flexible')
-_BOOL_FIELDS = ('gravity', 'refer_screw_damping')
-_INT_FIELDS = ('seed',)
-_STR_FIELDS = ('drive',)
-_TUPLE_FIELDS = ('axes', 'masses')
-# field -> (strictly positive?) for the scalar physical parameters
-_POSITIVE = {
-    'armature_resistance': True, 'armature_inductance': True, 'back_emf_constant': False,
-    'torque_constant': True, 'motor_inertia': True, 'motor_damping': False,
-    'gear_ratio': True, 'screw_inertia': False, 'screw_damping': False,
-    'motor_stiffness': True, 'screw_stiffness': True, 'lead': True, 'tacho_gain': False,
-    'amplifier_gain': True, 'gravity_acceleration': False, 'scale_resolution': False,
-    'tacho_noise_std': False,
-}
-
-
-def _is_real_number(value):
-    # bool is an int subclass; True where a length is expected is a config error.
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_))
 
 
 @dataclass(frozen=True)
-class CmmAxesParams:
+class CmmAxesParams(PlantParams):
     """
     Two CMM axes forming the corner of the tracking study; Table 1 in SI units.
 
@@ -165,111 +147,41 @@ class CmmAxesParams:
 
     """
 
-    drive: str = 'rigid'
-    axes: tuple = (1, 2)
+    drive: str = param('rigid', choices=_DRIVES)
+    axes: tuple = param((1, 2), custom=True)
     gravity: bool = True
-    armature_resistance: float = 0.086
-    armature_inductance: float = 0.0258
-    back_emf_constant: float = 0.89
-    torque_constant: float = 0.65104 * LBF_FT_TO_N_M
-    motor_inertia: float = 0.002083 * SLUG_FT2_TO_KG_M2
-    motor_damping: float = 0.071354 * LBF_FT_TO_N_M
-    gear_ratio: float = 0.15
-    screw_inertia: float = 0.0
-    screw_damping: float = 0.0187 * LBF_FT_TO_N_M
-    motor_stiffness: float = 9.271 * LBF_FT_TO_N_M
-    screw_stiffness: float = 9.271 * LBF_FT_TO_N_M
-    lead: float = 0.15 * FT_TO_M
-    masses: tuple = tuple(m * SLUG_TO_KG for m in (15.0, 10.0, 8.0, 0.8, 0.2))
-    tacho_gain: float = 0.011
-    amplifier_gain: float = 50.0
+    armature_resistance: float = param(0.086, gt=0.0)
+    armature_inductance: float = param(0.0258, gt=0.0)
+    back_emf_constant: float = param(0.89, ge=0.0)
+    torque_constant: float = param(0.65104 * LBF_FT_TO_N_M, gt=0.0)
+    motor_inertia: float = param(0.002083 * SLUG_FT2_TO_KG_M2, gt=0.0)
+    motor_damping: float = param(0.071354 * LBF_FT_TO_N_M, ge=0.0)
+    gear_ratio: float = param(0.15, gt=0.0)
+    screw_inertia: float = param(0.0, ge=0.0)
+    screw_damping: float = param(0.0187 * LBF_FT_TO_N_M, ge=0.0)
+    motor_stiffness: float = param(9.271 * LBF_FT_TO_N_M, gt=0.0)
+    screw_stiffness: float = param(9.271 * LBF_FT_TO_N_M, gt=0.0)
+    lead: float = param(0.15 * FT_TO_M, gt=0.0)
+    masses: tuple = param(tuple(m * SLUG_TO_KG for m in (15.0, 10.0, 8.0, 0.8, 0.2)),
+                          ge=0.0, length=5, note='(m1..m5, kg)')
+    tacho_gain: float = param(0.011, ge=0.0)
+    amplifier_gain: float = param(50.0, gt=0.0)
     refer_screw_damping: bool = False
-    gravity_acceleration: float = 9.80665
-    scale_resolution: float = 1e-7
-    tacho_noise_std: float = 0.0
-    seed: int = 0
+    gravity_acceleration: float = param(9.80665, ge=0.0)
+    scale_resolution: float = param(1e-7, ge=0.0)
+    tacho_noise_std: float = param(0.0, ge=0.0)
+    seed: int = param(0, ge=0)
 
-    def __post_init__(self):
-        if not isinstance(self.drive, str) or self.drive not in _DRIVES:
-            raise ValueError(f'drive must be one of {", ".join(_DRIVES)} (got {self.drive!r})')
-        for name in _BOOL_FIELDS:
-            value = getattr(self, name)
-            if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f'{name} must be a bool (got {value!r})')
-            object.__setattr__(self, name, bool(value))
-        value = self.seed
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
-                or value < 0:
-            raise ValueError(f'seed must be an int >= 0 (got {value!r})')
-        object.__setattr__(self, 'seed', int(value))
-        self._check_axes()
-        masses = self.masses
-        if isinstance(masses, (str, bytes)) or not hasattr(masses, '__len__') \
-                or len(masses) != 5 or not all(_is_real_number(m) for m in masses) \
-                or not all(math.isfinite(float(m)) and float(m) >= 0.0 for m in masses):
-            raise ValueError(f'masses must be 5 finite numbers >= 0 (m1..m5, kg) '
-                             f'(got {masses!r})')
-        object.__setattr__(self, 'masses', tuple(float(m) for m in masses))
-        for name, strictly in _POSITIVE.items():
-            value = getattr(self, name)
-            if not _is_real_number(value) or not math.isfinite(float(value)):
-                raise ValueError(f'{name} must be a finite number (got {value!r})')
-            value = float(value)
-            if value < 0.0 or (strictly and value == 0.0):
-                raise ValueError(f'{name} must be {"> 0" if strictly else ">= 0"} '
-                                 f'(got {value!r})')
-            object.__setattr__(self, name, value)
-
-    def _check_axes(self):
+    def _validate(self):
         axes = self.axes
         ok = (not isinstance(axes, (str, bytes)) and hasattr(axes, '__len__')
-              and len(axes) == 2 and all(_is_real_number(a) for a in axes))
+              and len(axes) == 2 and all(is_real_number(a) for a in axes))
         # ROS parameters turn the integer pair into doubles; accept integral values.
         ok = ok and all(float(a) in (1.0, 2.0, 3.0) for a in axes) \
             and float(axes[0]) != float(axes[1])
         if not ok:
             raise ValueError(f'axes must be two different axes of 1, 2, 3 (got {axes!r})')
         object.__setattr__(self, 'axes', (int(axes[0]), int(axes[1])))
-
-    @classmethod
-    def from_dict(cls, d):
-        """
-        Build parameters from a mapping of field names to values (YAML/ROS).
-
-        Parameters
-        ----------
-        d : dict
-            Field names to values; lists are accepted for tuple fields and missing fields
-            take the Table 1 default.
-
-        Returns
-        -------
-        CmmAxesParams
-            The validated parameters.
-
-        Raises
-        ------
-        ValueError
-            On unknown keys or invalid values.
-
-        """
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f'unknown CmmAxesParams keys: {unknown}')
-        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
-
-    def to_dict(self):
-        """
-        Return the parameters as a plain dict (tuples as lists, YAML/ROS friendly).
-
-        Returns
-        -------
-        dict
-            Field names to values; ``from_dict(p.to_dict()) == p``.
-
-        """
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
 
 
 # ------------------------------------------------------------------ continuous models

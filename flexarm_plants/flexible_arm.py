@@ -35,12 +35,13 @@ voltage as the drive's read-back. See ``docs/flexible_arm.md`` for where each nu
 from.
 """
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, replace
 import math
 
 import numpy as np
 
-from flexarm_plants.plant_interface import NoiseStream, Plant, round_half_even
+from flexarm_plants.plant_interface import (
+    is_real_number, NoiseStream, param, Plant, PlantParams, round_half_even)
 
 #: Stiffness of the link, N m/rad (the paper: c = 1.584, "perfectly known").
 STIFFNESS = 1.584
@@ -61,18 +62,9 @@ COULOMB_VOLTAGE = 0.36
 #: 2e5 counts per output turn. Assumed (the paper gives no resolution).
 ENCODER_STEP = 2.0 * math.pi / (4 * 1000 * 50)
 
-_BOOL_FIELDS = ('coulomb_friction',)
-_INT_FIELDS = ('integration_substeps', 'seed')
-
-
-def _is_real_number(value):
-    # bool is an int subclass; a True where a stiffness is expected is a config error.
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_))
-
 
 @dataclass(frozen=True)
-class FlexibleArmParams:
+class FlexibleArmParams(PlantParams):
     """
     True physical parameters of the flexible arm (gear output side, SI units).
 
@@ -111,56 +103,19 @@ class FlexibleArmParams:
 
     """
 
-    stiffness: float = STIFFNESS
-    tip_inertia: float = STIFFNESS / OMEGA0_ESTIMATE ** 2
-    torque_constant: float = TORQUE_CONSTANT
-    gear_ratio: float = GEAR_RATIO
-    motor_inertia: float = TORQUE_CONSTANT / A_ESTIMATE
-    viscous_friction: float = B_ESTIMATE * TORQUE_CONSTANT / A_ESTIMATE
+    stiffness: float = param(STIFFNESS, gt=0.0)
+    tip_inertia: float = param(STIFFNESS / OMEGA0_ESTIMATE ** 2, gt=0.0)
+    torque_constant: float = param(TORQUE_CONSTANT, gt=0.0)
+    gear_ratio: float = param(GEAR_RATIO, ge=1.0)
+    motor_inertia: float = param(TORQUE_CONSTANT / A_ESTIMATE, gt=0.0)
+    viscous_friction: float = param(B_ESTIMATE * TORQUE_CONSTANT / A_ESTIMATE, ge=0.0)
     coulomb_friction: bool = True
-    coulomb_torque: float = COULOMB_VOLTAGE * TORQUE_CONSTANT
-    voltage_limit: float = 2.0
-    encoder_step: float = ENCODER_STEP
-    coupling_torque_noise_std: float = 0.0
-    integration_substeps: int = 10
-    seed: int = 0
-
-    def __post_init__(self):
-        for name in _BOOL_FIELDS:
-            value = getattr(self, name)
-            if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f'{name} must be a bool (got {value!r})')
-            object.__setattr__(self, name, bool(value))
-        for name in _INT_FIELDS:
-            value = getattr(self, name)
-            if isinstance(value, (bool, np.bool_)) or not isinstance(
-                    value, (int, np.integer)):
-                raise ValueError(f'{name} must be an int (got {value!r})')
-            object.__setattr__(self, name, int(value))
-        for f in fields(self):
-            if f.name in _BOOL_FIELDS + _INT_FIELDS:
-                continue
-            value = getattr(self, f.name)
-            if not _is_real_number(value) or not math.isfinite(float(value)):
-                raise ValueError(f'{f.name} must be a finite number (got {value!r})')
-            object.__setattr__(self, f.name, float(value))
-
-        def check(name, ok, allowed):
-            if not ok:
-                raise ValueError(f'{name} must be {allowed} (got {getattr(self, name)!r})')
-
-        check('stiffness', self.stiffness > 0.0, '> 0')
-        check('tip_inertia', self.tip_inertia > 0.0, '> 0')
-        check('torque_constant', self.torque_constant > 0.0, '> 0')
-        check('gear_ratio', self.gear_ratio >= 1.0, '>= 1')
-        check('motor_inertia', self.motor_inertia > 0.0, '> 0')
-        check('viscous_friction', self.viscous_friction >= 0.0, '>= 0')
-        check('coulomb_torque', self.coulomb_torque >= 0.0, '>= 0')
-        check('voltage_limit', self.voltage_limit > 0.0, '> 0')
-        check('encoder_step', self.encoder_step > 0.0, '> 0')
-        check('coupling_torque_noise_std', self.coupling_torque_noise_std >= 0.0, '>= 0')
-        check('integration_substeps', self.integration_substeps >= 1, '>= 1')
-        check('seed', self.seed >= 0, '>= 0')
+    coulomb_torque: float = param(COULOMB_VOLTAGE * TORQUE_CONSTANT, ge=0.0)
+    voltage_limit: float = param(2.0, gt=0.0)
+    encoder_step: float = param(ENCODER_STEP, gt=0.0)
+    coupling_torque_noise_std: float = param(0.0, ge=0.0)
+    integration_substeps: int = param(10, ge=1)
+    seed: int = param(0, ge=0)
 
     # ----------------------------------------------------------- derived values
     @property
@@ -188,46 +143,6 @@ class FlexibleArmParams:
         """float: ``mu / k`` in V, the input voltage equivalent of the Coulomb friction."""
         return self.coulomb_torque / self.torque_constant if self.coulomb_friction else 0.0
 
-    # ------------------------------------------------------------- conversions
-    @classmethod
-    def from_dict(cls, d):
-        """
-        Build parameters from a mapping of field names to values.
-
-        Parameters
-        ----------
-        d : dict
-            Field names to values; missing fields take the default.
-
-        Returns
-        -------
-        FlexibleArmParams
-            The validated parameters.
-
-        Raises
-        ------
-        ValueError
-            On unknown keys or invalid values.
-
-        """
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f'unknown FlexibleArmParams keys: {unknown}')
-        return cls(**dict(d))
-
-    def to_dict(self):
-        """
-        Return the parameters as a plain dict (YAML/ROS friendly).
-
-        Returns
-        -------
-        dict
-            Field names to values; ``from_dict(p.to_dict()) == p``.
-
-        """
-        return asdict(self)
-
 
 def params_with_omega0(params, omega0):
     """
@@ -246,7 +161,7 @@ def params_with_omega0(params, omega0):
         ``params`` with ``tip_inertia = c / omega0**2``.
 
     """
-    if not _is_real_number(omega0) or not math.isfinite(omega0) or omega0 <= 0.0:
+    if not is_real_number(omega0) or not math.isfinite(omega0) or omega0 <= 0.0:
         raise ValueError(f'omega0 must be > 0 rad/s (got {omega0!r})')
     return replace(params, tip_inertia=params.stiffness / float(omega0) ** 2)
 

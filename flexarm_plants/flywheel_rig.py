@@ -17,31 +17,21 @@ See ``docs/flywheel_rig.md`` for the model, the geometry and the reasons
 behind every nominal parameter value.
 """
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 import math
 
 import numpy as np
 import yaml
 
 from flexarm_plants.plant_interface import (
-    NoiseStream, Plant, round_half_even, SensorReading)
+    NoiseStream, param, Plant, PlantParams, round_half_even, SensorReading)
 
-_PAIR_FIELDS = (
-    'inertia', 'coulomb', 'static', 'stribeck_velocity', 'viscous',
-    'torque_limit', 'no_load_speed',
-)
-_BOOL_FIELDS = ('coupled', 'friction')
-_INT_FIELDS = ('integration_substeps', 'seed')
-
-
-def _is_real_number(value):
-    # bool is an int subclass; a True where a length is expected is a config error.
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_))
+#: The words of a pair field's message.
+_PAIR = '(joint1, joint2)'
 
 
 @dataclass(frozen=True)
-class FlywheelRigParams:
+class FlywheelRigParams(PlantParams):
     """
     Physical parameters of the two-flywheel rig.
 
@@ -93,125 +83,35 @@ class FlywheelRigParams:
 
     """
 
-    inertia: tuple = (0.2, 0.08)
+    inertia: tuple = param((0.2, 0.08), gt=0.0, length=2, note=_PAIR)
     coupled: bool = True
-    spring_stiffness: float = 25.0
-    pin_radius: float = 0.05
+    spring_stiffness: float = param(25.0, ge=0.0)
+    pin_radius: float = param(0.05, gt=0.0)
     centre_distance: float = 0.3
     rest_length: float = 0.15
     friction: bool = True
-    coulomb: tuple = (0.12, 0.06)
-    static: tuple = (0.16, 0.08)
-    stribeck_velocity: tuple = (0.05, 0.05)
-    viscous: tuple = (0.04, 0.02)
-    friction_smoothing_velocity: float = 1e-3
-    torque_limit: tuple = (8.0, 5.0)
-    no_load_speed: tuple = (2.5, 2.5)
-    encoder_step: float = math.pi * 1e-5
-    tacho_noise_std: float = 1e-3
-    torque_filter_cutoff: float = 100.0
-    integration_substeps: int = 10
-    seed: int = 0
+    coulomb: tuple = param((0.12, 0.06), ge=0.0, length=2, note=_PAIR)
+    static: tuple = param((0.16, 0.08), length=2, note=_PAIR)
+    stribeck_velocity: tuple = param((0.05, 0.05), gt=0.0, length=2, note=_PAIR)
+    viscous: tuple = param((0.04, 0.02), ge=0.0, length=2, note=_PAIR)
+    friction_smoothing_velocity: float = param(1e-3, gt=0.0)
+    torque_limit: tuple = param((8.0, 5.0), gt=0.0, length=2, note=_PAIR)
+    no_load_speed: tuple = param((2.5, 2.5), gt=0.0, length=2, note=_PAIR)
+    encoder_step: float = param(math.pi * 1e-5, gt=0.0)
+    tacho_noise_std: float = param(1e-3, ge=0.0)
+    torque_filter_cutoff: float = param(100.0, gt=0.0)
+    integration_substeps: int = param(10, ge=1)
+    seed: int = param(0, ge=0)
 
-    def __post_init__(self):
-        for name in _BOOL_FIELDS:
-            value = getattr(self, name)
-            if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f'{name} must be a bool (got {value!r})')
-            object.__setattr__(self, name, bool(value))
-        for name in _INT_FIELDS:
-            value = getattr(self, name)
-            if isinstance(value, (bool, np.bool_)) or not isinstance(
-                    value, (int, np.integer)):
-                raise ValueError(f'{name} must be an int (got {value!r})')
-            object.__setattr__(self, name, int(value))
-        for name in _PAIR_FIELDS:
-            value = getattr(self, name)
-            if isinstance(value, (str, bytes)) or not hasattr(value, '__len__') \
-                    or len(value) != 2 or not all(_is_real_number(v) for v in value):
-                raise ValueError(
-                    f'{name} must be a pair of numbers (joint1, joint2) (got {value!r})')
-            pair = (float(value[0]), float(value[1]))
-            if not all(math.isfinite(v) for v in pair):
-                raise ValueError(f'{name} must be finite (got {value!r})')
-            object.__setattr__(self, name, pair)
-        for f in fields(self):
-            if f.name in _PAIR_FIELDS + _BOOL_FIELDS + _INT_FIELDS:
-                continue
-            value = getattr(self, f.name)
-            if not _is_real_number(value) or not math.isfinite(float(value)):
-                raise ValueError(f'{f.name} must be a finite number (got {value!r})')
-            object.__setattr__(self, f.name, float(value))
-        self._validate_ranges()
-
-    def _validate_ranges(self):
-        def check(name, ok, allowed):
-            if not ok:
-                raise ValueError(f'{name} must be {allowed} (got {getattr(self, name)!r})')
-
-        check('inertia', min(self.inertia) > 0.0, '> 0')
-        check('spring_stiffness', self.spring_stiffness >= 0.0, '>= 0')
-        check('pin_radius', self.pin_radius > 0.0, '> 0')
-        check('centre_distance', self.centre_distance > 2.0 * self.pin_radius,
-              f'> 2 * pin_radius = {2.0 * self.pin_radius!r}')
-        check('rest_length',
-              0.0 <= self.rest_length < self.centre_distance - 2.0 * self.pin_radius,
-              '>= 0 and < centre_distance - 2 * pin_radius = '
-              f'{self.centre_distance - 2.0 * self.pin_radius!r} (spring always in tension)')
-        check('coulomb', min(self.coulomb) >= 0.0, '>= 0')
-        check('static', all(s >= c for s, c in zip(self.static, self.coulomb)),
-              f'>= coulomb {self.coulomb!r} per joint')
-        check('stribeck_velocity', min(self.stribeck_velocity) > 0.0, '> 0')
-        check('viscous', min(self.viscous) >= 0.0, '>= 0')
-        check('friction_smoothing_velocity', self.friction_smoothing_velocity > 0.0, '> 0')
-        check('torque_limit', min(self.torque_limit) > 0.0, '> 0')
-        check('no_load_speed', min(self.no_load_speed) > 0.0, '> 0')
-        check('encoder_step', self.encoder_step > 0.0, '> 0')
-        check('tacho_noise_std', self.tacho_noise_std >= 0.0, '>= 0')
-        check('torque_filter_cutoff', self.torque_filter_cutoff > 0.0, '> 0')
-        check('integration_substeps', self.integration_substeps >= 1, '>= 1')
-        check('seed', self.seed >= 0, '>= 0')
-
-    @classmethod
-    def from_dict(cls, d):
-        """
-        Build parameters from a mapping of field names to values.
-
-        Parameters
-        ----------
-        d : dict
-            Field names to values; lists are accepted for pair fields and
-            missing fields take the nominal default.
-
-        Returns
-        -------
-        FlywheelRigParams
-            The validated parameters.
-
-        Raises
-        ------
-        ValueError
-            On unknown keys or invalid values.
-
-        """
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f'unknown FlywheelRigParams keys: {unknown}')
-        kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
-        return cls(**kwargs)
-
-    def to_dict(self):
-        """
-        Return the parameters as a plain dict (pairs as lists, YAML/ROS friendly).
-
-        Returns
-        -------
-        dict
-            Field names to values; ``from_dict(p.to_dict()) == p``.
-
-        """
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+    def _validate(self):
+        self._require('centre_distance', self.centre_distance > 2.0 * self.pin_radius,
+                      f'> 2 * pin_radius = {2.0 * self.pin_radius!r}')
+        free = self.centre_distance - 2.0 * self.pin_radius
+        self._require('rest_length', 0.0 <= self.rest_length < free,
+                      f'>= 0 and < centre_distance - 2 * pin_radius = {free!r} '
+                      '(spring always in tension)')
+        self._require('static', all(s >= c for s, c in zip(self.static, self.coulomb)),
+                      f'>= coulomb {self.coulomb!r} per joint')
 
     @classmethod
     def from_yaml(cls, path):

@@ -34,7 +34,7 @@ drawn in a fixed order once per sample). :class:`MujocoPhysics` holds the engine
 (:class:`~flexarm_plants.plant_interface.Plant`) that does the bookkeeping. See ``docs/arm6.md``.
 """
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
@@ -43,7 +43,7 @@ import re
 import mujoco
 import numpy as np
 
-from flexarm_plants.plant_interface import Plant
+from flexarm_plants.plant_interface import param, Plant, PlantParams
 
 #: Directory of the models shipped with the package (``arm6.xml``, ``arm2.xml``).
 MODELS_DIR = Path(__file__).resolve().parent / 'models'
@@ -55,19 +55,6 @@ INTEGRATORS = {
     'Euler': mujoco.mjtIntegrator.mjINT_EULER,
 }
 VELOCITY_SENSORS = ('difference', 'tacho')
-
-_BOOL_FIELDS = ('gravity', 'friction', 'joint_limits', 'contacts')
-_INT_FIELDS = ('substeps', 'seed')
-_STR_FIELDS = ('model_file', 'joints', 'integrator', 'velocity_sensor', 'end_effector_site')
-
-
-def _meta(description, unit=''):
-    return {'description': description, 'unit': unit}
-
-
-def _is_real_number(value):
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_))
 
 
 def split_joint_names(joints):
@@ -88,7 +75,7 @@ def split_joint_names(joints):
 
 
 @dataclass(frozen=True)
-class MujocoPlantParams:
+class MujocoPlantParams(PlantParams):
     """
     Parameters of the MuJoCo plant (``rig.*`` on the simulator node).
 
@@ -132,106 +119,42 @@ class MujocoPlantParams:
 
     """
 
-    model_file: str = field(default='arm6.xml', metadata=_meta(
+    model_file: str = param('arm6.xml', description=(
         'MJCF or URDF model file (path, or a model in flexarm_plants/models)'))
-    joints: str = field(default='', metadata=_meta(
+    joints: str = param('', description=(
         'commanded joints, comma separated (empty: every hinge joint)'))
-    torque_limit: tuple = field(default=(0.0,), metadata=_meta(
-        'torque saturation per joint, or one for all (0: the model limit)', 'N m'))
-    substeps: int = field(default=4, metadata=_meta('physics steps per sample'))
-    integrator: str = field(default='RK4', metadata=_meta(
+    torque_limit: tuple = param((0.0,), ge=0.0, description=(
+        'torque saturation per joint, or one for all (0: the model limit)'), unit='N m')
+    substeps: int = param(4, ge=1, le=100000, description='physics steps per sample')
+    integrator: str = param('RK4', choices=tuple(INTEGRATORS), description=(
         'MuJoCo integrator: ' + ', '.join(INTEGRATORS)))
-    gravity: bool = field(default=True, metadata=_meta('gravity acts'))
-    friction: bool = field(default=True, metadata=_meta(
+    gravity: bool = param(True, description='gravity acts')
+    friction: bool = param(True, description=(
         'joint damping and frictionloss of the model act'))
-    joint_limits: bool = field(default=True, metadata=_meta(
+    joint_limits: bool = param(True, description=(
         'joint ranges of the model act as end stops'))
-    contacts: bool = field(default=False, metadata=_meta('MuJoCo contacts act'))
-    encoder_step: float = field(default=2.0 * math.pi / 2 ** 20, metadata=_meta(
-        'encoder quantization step', 'rad'))
-    velocity_sensor: str = field(default='difference', metadata=_meta(
+    contacts: bool = param(False, description='MuJoCo contacts act')
+    encoder_step: float = param(2.0 * math.pi / 2 ** 20, gt=0.0, description=(
+        'encoder quantization step'), unit='rad')
+    velocity_sensor: str = param('difference', choices=VELOCITY_SENSORS, description=(
         'velocity sensor: difference (encoder backward difference) or tacho'))
-    tacho_noise_std: float = field(default=1e-3, metadata=_meta(
-        'tachometer noise standard deviation (velocity_sensor tacho)', 'rad/s'))
-    torque_sensor_noise_std: float = field(default=0.0, metadata=_meta(
-        'joint torque sensor noise standard deviation', 'N m'))
-    end_effector_site: str = field(default='', metadata=_meta(
+    tacho_noise_std: float = param(1e-3, ge=0.0, description=(
+        'tachometer noise standard deviation (velocity_sensor tacho)'), unit='rad/s')
+    torque_sensor_noise_std: float = param(0.0, ge=0.0, description=(
+        'joint torque sensor noise standard deviation'), unit='N m')
+    end_effector_site: str = param('', description=(
         'site reported in the ground truth (empty: none)'))
-    seed: int = field(default=0, metadata=_meta('seed of the sensor noise'))
+    seed: int = param(0, ge=0, description='seed of the sensor noise')
 
-    def __post_init__(self):
-        for name in _STR_FIELDS:
-            value = getattr(self, name)
-            if not isinstance(value, str):
-                raise ValueError(f'{name} must be a string (got {value!r})')
-        for name in _BOOL_FIELDS:
-            value = getattr(self, name)
-            if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f'{name} must be a bool (got {value!r})')
-            object.__setattr__(self, name, bool(value))
-        for name in _INT_FIELDS:
-            value = getattr(self, name)
-            if isinstance(value, (bool, np.bool_)) or not isinstance(
-                    value, (int, np.integer)):
-                raise ValueError(f'{name} must be an int (got {value!r})')
-            object.__setattr__(self, name, int(value))
-        limit = self.torque_limit
-        if isinstance(limit, (str, bytes)) or not hasattr(limit, '__len__') \
-                or len(limit) == 0 or not all(_is_real_number(v) for v in limit) \
-                or not all(math.isfinite(v) and v >= 0.0 for v in limit):
-            raise ValueError('torque_limit must be one or more finite numbers >= 0 '
-                             f'(got {limit!r})')
-        object.__setattr__(self, 'torque_limit', tuple(float(v) for v in limit))
-        for name in ('encoder_step', 'tacho_noise_std', 'torque_sensor_noise_std'):
-            value = getattr(self, name)
-            if not _is_real_number(value) or not math.isfinite(value):
-                raise ValueError(f'{name} must be a finite number (got {value!r})')
-            object.__setattr__(self, name, float(value))
-        self._validate_ranges()
-
-    def _validate_ranges(self):
-        def check(name, ok, allowed):
-            if not ok:
-                raise ValueError(f'{name} must be {allowed} (got {getattr(self, name)!r})')
-
-        check('model_file', self.model_file.strip() != '', 'a file name')
+    def _validate(self):
+        self._require('model_file', self.model_file.strip() != '', 'a file name')
         names = split_joint_names(self.joints)
-        check('joints', len(set(names)) == len(names), 'distinct joint names')
-        check('substeps', 1 <= self.substeps <= 100000, 'in [1, 100000]')
-        check('integrator', self.integrator in INTEGRATORS,
-              'one of ' + ', '.join(INTEGRATORS))
-        check('encoder_step', self.encoder_step > 0.0, '> 0')
-        check('velocity_sensor', self.velocity_sensor in VELOCITY_SENSORS,
-              'one of ' + ', '.join(VELOCITY_SENSORS))
-        check('tacho_noise_std', self.tacho_noise_std >= 0.0, '>= 0')
-        check('torque_sensor_noise_std', self.torque_sensor_noise_std >= 0.0, '>= 0')
-        check('seed', self.seed >= 0, '>= 0')
+        self._require('joints', len(set(names)) == len(names), 'distinct joint names')
 
     @property
     def joint_list(self):
         """Return the names in ``joints`` (empty: every hinge joint of the model)."""
         return split_joint_names(self.joints)
-
-    @classmethod
-    def from_dict(cls, d):
-        """
-        Build parameters from a mapping of field names to values (lists become tuples).
-
-        Raises
-        ------
-        ValueError
-            On unknown keys or invalid values.
-
-        """
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f'unknown MujocoPlantParams keys: {unknown}')
-        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
-
-    def to_dict(self):
-        """Return the parameters as a plain dict (tuples as lists, YAML/ROS friendly)."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
 
 
 def _as_slice(index):

@@ -3,7 +3,9 @@ What every simulated plant offers the simulator node and the plain-Python loop (
 
 A plant model is a class built as ``Plant(params, sample_time, initial_position=...)``
 where ``params`` is a frozen dataclass with defaults whose constructor validates (raises
-``ValueError`` starting with the field name). The model then offers:
+``ValueError`` starting with the field name); :class:`PlantParams` is the base that does
+the validation and the dict round-trip from the fields' declared types and ranges
+(:func:`param`). The model then offers:
 
 * ``joint_names``: tuple of the commanded joints, in the order of ``step(command)``;
 * ``effort_unit``: unit of the command, ``'N m'`` or ``'V'``;
@@ -20,7 +22,7 @@ new plant writes only its physics (see its docstring for the contract).
 on first use, so one plant's dependencies never load another's.
 """
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field, fields
 import importlib
 import math
 from typing import Optional, Tuple
@@ -54,10 +56,192 @@ class TrueState:
     effort: np.ndarray
 
 
-def _is_real_number(value):
+def is_real_number(value):
+    """Whether ``value`` is an int or float (numpy's included) and not a bool."""
     # bool is an int subclass; a True where a number is expected is a config error.
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
         value, (bool, np.bool_))
+
+
+def _number_text(value):
+    return f'{value:g}'
+
+
+def param(default, *, gt=None, ge=None, le=None, length=None, choices=None, note='',
+          description=None, unit='', custom=False):
+    """
+    Declare a field of a :class:`PlantParams` dataclass with its allowed values.
+
+    Parameters
+    ----------
+    default
+        The default value; its annotation (``bool``, ``int``, ``float``, ``str`` or
+        ``tuple`` of floats) is the type the base checks and converts to.
+    gt, ge, le : float, optional
+        Allowed range: ``> gt``, ``>= ge``, ``<= le`` (every element of a tuple).
+    length : int, optional
+        Number of elements of a tuple field (None: one or more).
+    choices : tuple, optional
+        The allowed values of a ``str`` field.
+    note : str
+        Words added to a tuple field's message, e.g. ``'(joint1, joint2)'``.
+    description, unit : str, optional
+        Text of the ROS parameter descriptor (default: the field name).
+    custom : bool
+        The field is checked by the class's own :meth:`PlantParams._validate` only.
+
+    Returns
+    -------
+    dataclasses.Field
+
+    """
+    # No 'min'/'max' keys: those would put an rclpy range on the simulator's rig.*
+    # descriptors, whose refusal would replace the message naming the field.
+    metadata = {'plant_param': {'gt': gt, 'ge': ge, 'le': le, 'length': length,
+                                'choices': choices, 'note': note, 'custom': custom}}
+    if description is not None:
+        metadata['description'] = description
+        metadata['unit'] = unit
+    return field(default=default, metadata=metadata)
+
+
+def _allowed(spec):
+    """Return the words of a range, e.g. ``'> 0'`` or ``'in [1, 100000]'`` ('' if none)."""
+    low = spec['gt'] if spec['gt'] is not None else spec['ge']
+    if low is not None and spec['le'] is not None:
+        bracket = '(' if spec['gt'] is not None else '['
+        return f'in {bracket}{_number_text(low)}, {_number_text(spec["le"])}]'
+    if spec['gt'] is not None:
+        return f'> {_number_text(spec["gt"])}'
+    if spec['ge'] is not None:
+        return f'>= {_number_text(spec["ge"])}'
+    if spec['le'] is not None:
+        return f'<= {_number_text(spec["le"])}'
+    return ''
+
+
+def _within(value, spec):
+    return ((spec['gt'] is None or value > spec['gt'])
+            and (spec['ge'] is None or value >= spec['ge'])
+            and (spec['le'] is None or value <= spec['le']))
+
+
+_NO_SPEC = {'gt': None, 'ge': None, 'le': None, 'length': None, 'choices': None,
+            'note': '', 'custom': False}
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """
+    Base of every plant's parameter dataclass: field checks and the dict round-trip.
+
+    A subclass is a frozen dataclass that declares its fields with their type annotation
+    and, through :func:`param`, their allowed values; the base's ``__post_init__`` then
+
+    * checks each ``bool`` field is a bool, each ``int`` an int (not a bool), each ``str``
+      a string (one of ``choices`` if given), each ``float`` a finite number, each
+      ``tuple`` ``length`` finite numbers (one or more if no length), and converts them
+      (numpy scalars, ints for floats, lists for tuples) to the declared type;
+    * checks the range (``gt``, ``ge``, ``le``; every element of a tuple);
+    * calls :meth:`_validate` for what one field alone cannot say (a bound that depends
+      on another field, a field declared ``custom``).
+
+    Every refusal is a ``ValueError`` starting with the field name:
+    ``'<name> must be <allowed> (got <value>)'``.
+    """
+
+    def __post_init__(self):
+        for f in fields(self):
+            spec = f.metadata.get('plant_param', _NO_SPEC)
+            if not spec['custom']:
+                object.__setattr__(self, f.name, self._checked(f.name, f.type, spec))
+        self._validate()
+
+    def _checked(self, name, kind, spec):
+        """Return the value of field ``name`` converted to ``kind``, or raise ValueError."""
+        value = getattr(self, name)
+        allowed = _allowed(spec)
+        if kind is bool:
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f'{name} must be a bool (got {value!r})')
+            return bool(value)
+        if kind is str:
+            if not isinstance(value, str):
+                raise ValueError(f'{name} must be a string (got {value!r})')
+            if spec['choices'] is not None and value not in spec['choices']:
+                raise ValueError(f'{name} must be one of {", ".join(spec["choices"])} '
+                                 f'(got {value!r})')
+            return value
+        if kind is tuple:
+            count = 'one or more' if spec['length'] is None else str(spec['length'])
+            words = ' '.join(w for w in (allowed, spec['note']) if w)
+            ok = (not isinstance(value, (str, bytes)) and hasattr(value, '__len__')
+                  and len(value) > 0 and spec['length'] in (None, len(value))
+                  and all(is_real_number(v) and math.isfinite(float(v)) for v in value))
+            ok = ok and all(_within(float(v), spec) for v in value)
+            if not ok:
+                raise ValueError(f'{name} must be {count} finite numbers'
+                                 f'{" " + words if words else ""} (got {value!r})')
+            return tuple(float(v) for v in value)
+        if kind is int:
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+                raise ValueError(f'{name} must be an int (got {value!r})')
+            value = int(value)
+        else:
+            if not is_real_number(value) or not math.isfinite(float(value)):
+                raise ValueError(f'{name} must be a finite number (got {value!r})')
+            value = float(value)
+        if not _within(value, spec):
+            raise ValueError(f'{name} must be {allowed} (got {value!r})')
+        return value
+
+    def _validate(self):
+        """Check what depends on more than one field (none by default)."""
+
+    def _require(self, name, ok, allowed):
+        """Raise ``ValueError('<name> must be <allowed> (got <value>)')`` unless ``ok``."""
+        if not ok:
+            raise ValueError(f'{name} must be {allowed} (got {getattr(self, name)!r})')
+
+    @classmethod
+    def from_dict(cls, d):
+        """
+        Build parameters from a mapping of field names to values (YAML/ROS).
+
+        Parameters
+        ----------
+        d : dict
+            Field names to values; lists are accepted for tuple fields and missing fields
+            take the default.
+
+        Returns
+        -------
+        PlantParams
+            The validated parameters (of the class it is called on).
+
+        Raises
+        ------
+        ValueError
+            On unknown keys or invalid values.
+
+        """
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f'unknown {cls.__name__} keys: {unknown}')
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+
+    def to_dict(self):
+        """
+        Return the parameters as a plain dict (tuples as lists, YAML/ROS friendly).
+
+        Returns
+        -------
+        dict
+            Field names to values; ``from_dict(p.to_dict()) == p``.
+
+        """
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
 
 
 class Plant:
@@ -105,7 +289,7 @@ class Plant:
         if self.params_type is not None and not isinstance(params, self.params_type):
             raise ValueError(f'params must be a {self.params_type.__name__} '
                              f'(got {type(params).__name__})')
-        if not _is_real_number(sample_time) or not math.isfinite(sample_time) \
+        if not is_real_number(sample_time) or not math.isfinite(sample_time) \
                 or sample_time <= 0.0:
             raise ValueError(f'sample_time must be > 0 (got {sample_time!r})')
         self._params = params
