@@ -98,6 +98,54 @@ def validate_ranges(gains):
             raise ValueError(f"{f.name} must be finite {meta['unit']} (got {value})")
 
 
+def flag_field(default, description):
+    """
+    Declare a boolean option (no range: ``validate_ranges`` only checks numbers).
+
+    The ROS node declares it as a bool parameter; :func:`check_gains` validates it.
+    """
+    return field(default=default, metadata={'description': description, 'unit': ''})
+
+
+def check_gains(gains, positive=(), limits=(), flags=()):
+    """
+    Validate a gains dataclass: the checks every law's gains share, in one place.
+
+    Parameters
+    ----------
+    gains : dataclass
+        Gains declared with :func:`gain_field` (and :func:`flag_field`).
+    positive : sequence of str
+        Gains that must be > 0 (their range starts at 0).
+    limits : sequence of str
+        Limits that must be > 0, ``inf`` meaning none.
+    flags : sequence of str
+        Options that must be bools.
+
+    Raises
+    ------
+    ValueError
+        Naming the first gain out of its range (:func:`validate_ranges`), then the first
+        flag not a bool, positive gain not > 0 or limit that is 0.
+
+    """
+    validate_ranges(gains)
+    units = {f.name: f.metadata.get('unit', '') for f in fields(gains)}
+    for name in flags:
+        value = getattr(gains, name)
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f'{name} must be true or false (got {value!r})')
+    for name in positive:
+        value = getattr(gains, name)
+        if not value > 0.0:
+            raise ValueError(' '.join(w for w in (f'{name} must be > 0', units[name]) if w)
+                             + f' (got {value})')
+    for name in limits:
+        if getattr(gains, name) == 0.0:
+            raise ValueError(' '.join(w for w in (f'{name} must be > 0', units[name]) if w)
+                             + ' (use inf for none)')
+
+
 def require_finite(**values):
     """Raise InvalidMeasurement naming the first non-finite input."""
     for name, value in values.items():

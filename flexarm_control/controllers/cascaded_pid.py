@@ -25,8 +25,7 @@ import math
 import numpy as np
 
 from flexarm_control.controllers.base import (
-    ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample,
-    validate_ranges)
+    check_gains, ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
 
 
 @dataclass(frozen=True)
@@ -59,9 +58,7 @@ class CascadedPidGains:
         0.0, 'time constant of the output low-pass (0: off)', 's', maximum=10.0)
 
     def __post_init__(self):
-        validate_ranges(self)
-        if self.integral_limit == 0.0 or self.output_limit == 0.0:
-            raise ValueError('integral_limit and output_limit must be > 0 (use inf for none)')
+        check_gains(self, limits=('integral_limit', 'output_limit'))
 
 
 class CascadedPid(ControlLaw):

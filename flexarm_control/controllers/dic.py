@@ -39,10 +39,9 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    ControlOutput, gain_field, JointMeasurement, ReferenceSample, validate_ranges)
+    check_gains, ControlOutput, flag_field, gain_field, JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
-    check_flags, flag_field, refuse_failed,
-    sliding_variable, StabilityCondition, SlidingModeLaw, switching)
+    refuse_failed, sliding_variable, StabilityCondition, SlidingModeLaw, switching)
 
 LN2_MARGIN = 1.0 - math.log(2.0)
 
@@ -88,13 +87,8 @@ class DicGains:
         True, 'refuse gains violating a declared stability condition (false: report)')
 
     def __post_init__(self):
-        validate_ranges(self)
-        check_flags(self, 'enforce_stability_conditions')
-        if self.c <= 0.0:
-            raise ValueError(f'c must be > 0 1/s (got {self.c})')
-        for name in ('output_limit', 'estimate_limit'):
-            if getattr(self, name) == 0.0:
-                raise ValueError(f'{name} must be > 0 N·m (use inf for none)')
+        check_gains(self, positive=('c',), limits=('output_limit', 'estimate_limit'),
+                    flags=('enforce_stability_conditions',))
         refuse_failed(self.stability_conditions(), self.enforce_stability_conditions)
 
     def stability_conditions(self) -> List[StabilityCondition]:

@@ -46,8 +46,7 @@ import math
 import numpy as np
 
 from flexarm_control.controllers.base import (
-    ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample,
-    validate_ranges)
+    check_gains, ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
 from flexarm_control.design.gpi_design import gpi_design
 
 
@@ -82,11 +81,8 @@ class TwoStageGpiGains:
                                      allow_infinite=True)
 
     def __post_init__(self):
-        validate_ranges(self)
-        for name in ('motor_gain', 'omega0', 'outer_pole', 'inner_pole', 'stiffness',
-                     'output_limit'):
-            if getattr(self, name) == 0.0:
-                raise ValueError(f'{name} must be > 0 (got 0)')
+        check_gains(self, positive=('motor_gain', 'omega0', 'outer_pole', 'inner_pole',
+                                    'stiffness', 'output_limit'))
         if 4.0 * self.inner_pole <= self.motor_pole:
             raise ValueError(f'inner_pole must be > motor_pole/4 = {self.motor_pole / 4.0} '
                              f'rad/s (got {self.inner_pole})')

@@ -25,8 +25,7 @@ from dataclasses import dataclass
 import math
 
 from flexarm_control.controllers.base import (
-    ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample,
-    validate_ranges)
+    check_gains, ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
 
 
 @dataclass(frozen=True)
@@ -47,9 +46,7 @@ class PositionPiGains:
         0.0, 'command per reference acceleration', 'unit·s²/rad')
 
     def __post_init__(self):
-        validate_ranges(self)
-        if self.output_limit == 0.0:
-            raise ValueError('output_limit must be > 0 (use inf for none)')
+        check_gains(self, limits=('output_limit',))
 
 
 @dataclass(frozen=True)
@@ -68,9 +65,7 @@ class IntegralGains:
         0.0, 'proportional gain on the measured position (0: pure integral)', 'unit/rad')
 
     def __post_init__(self):
-        validate_ranges(self)
-        if self.output_limit == 0.0:
-            raise ValueError('output_limit must be > 0 (use inf for none)')
+        check_gains(self, limits=('output_limit',))
 
 
 class _IntegratingLaw(ControlLaw):

@@ -6,10 +6,8 @@ switching function with an optional boundary layer, and the stability conditions
 checks and reports.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import List, Optional
-
-import numpy as np
 
 from flexarm_control.controllers.base import ControlLaw
 
@@ -48,23 +46,6 @@ class StabilityCondition:
         status = {True: 'PASS', False: 'FAIL', None: 'not checked'}[self.holds]
         note = '' if self.enforced or self.holds is None else ', not enforced'
         return f'{status}: {self.name} ({self.kind}{note}; {self.detail})'
-
-
-def flag_field(default, description):
-    """
-    Declare a boolean option (no range: ``validate_ranges`` only checks numbers).
-
-    The ROS node declares it as a bool parameter; :func:`check_flags` validates it.
-    """
-    return field(default=default, metadata={'description': description, 'unit': ''})
-
-
-def check_flags(gains, *names):
-    """Raise ValueError naming the first of ``names`` whose value is not a bool."""
-    for name in names:
-        value = getattr(gains, name)
-        if not isinstance(value, (bool, np.bool_)):
-            raise ValueError(f'{name} must be true or false (got {value!r})')
 
 
 def switching(sigma, boundary_layer):

@@ -28,7 +28,7 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    ControlOutput, gain_field, JointMeasurement, ReferenceSample, validate_ranges)
+    check_gains, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
     sliding_variable, SlidingModeLaw, switching)
 
@@ -58,12 +58,8 @@ class TarokhGains:
         'kg·m²', minimum=1e-12)
 
     def __post_init__(self):
-        validate_ranges(self)
-        if self.lam <= 0.0:
-            raise ValueError(f'lam must be > 0 1/s (got {self.lam})')
-        for name in ('output_limit', 'integral_square_limit', 'integral_abs_limit'):
-            if getattr(self, name) == 0.0:
-                raise ValueError(f'{name} must be > 0 (use inf for none)')
+        check_gains(self, positive=('lam',), limits=(
+            'output_limit', 'integral_square_limit', 'integral_abs_limit'))
 
 
 def gain_bound(gains: TarokhGains) -> float:
