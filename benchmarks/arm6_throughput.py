@@ -18,11 +18,12 @@ Usage: ``python benchmarks/arm6_throughput.py [--rounds 3] [--layout shared] [--
 """
 
 import argparse
-import json
 import statistics
 import sys
 import tempfile
 import time
+
+from _report import add_json_option, print_table, write_json
 
 RIG = 'flywheel-pid-circle-coupled'
 ARM = 'arm6-pid-joint'
@@ -59,7 +60,7 @@ def main():
     parser.add_argument('--rounds', type=int, default=3)
     parser.add_argument('--layout', default='shared',
                         choices=('shared', 'controllers', 'isolated'))
-    parser.add_argument('--json', help='write the results to this file')
+    add_json_option(parser)
     args = parser.parse_args()
     from flexarm_control.experiments.domains import hold_domain_id
     domain = hold_domain_id()
@@ -73,21 +74,18 @@ def main():
             flush=True)
     results = {'layout': args.layout, 'rounds': args.rounds, 'steps_per_s': {
         f'{mode}:{name}': values for (mode, name), values in rates.items()}}
-    print()
-    print(f'| mode | {RIG} (2 joints) steps/s | {ARM} (6 joints) steps/s | '
-          'ratio arm6 / rig (per round) |')
-    print('|---|---|---|---|')
+    rows = []
     for mode in ('plain', 'lockstep'):
         rig, arm = rates[(mode, RIG)], rates[(mode, ARM)]
         ratios = [a / r for a, r in zip(arm, rig)]
         results[f'ratio_{mode}'] = ratios
         label = mode if mode == 'plain' else f'lockstep ({args.layout})'
-        print(f'| {label} | {_median(rig):,.0f} | {_median(arm):,.0f} | '
-              + ' / '.join(f'{x:.2f}' for x in ratios) + ' |')
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump(results, f, indent=2)
-        print(f'\nwritten to {args.json}')
+        rows.append((label, f'{_median(rig):,.0f}', f'{_median(arm):,.0f}',
+                     ' / '.join(f'{x:.2f}' for x in ratios)))
+    print()
+    print_table(('mode', f'{RIG} (2 joints) steps/s', f'{ARM} (6 joints) steps/s',
+                 'ratio arm6 / rig (per round)'), rows)
+    write_json(args.json, results)
     return 0
 
 

@@ -18,10 +18,11 @@ Usage: ``python benchmarks/executor_pingpong.py [--round-trips 5000] [--json F]`
 """
 
 import argparse
-import json
 import sys
 import time
 import timeit
+
+from _report import add_json_option, print_table, write_json
 
 
 def ping_pong(kind, raw, round_trips):
@@ -91,7 +92,7 @@ def conversion_costs(n=20000):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--round-trips', type=int, default=5000)
-    parser.add_argument('--json', help='write the results to this file')
+    add_json_option(parser)
     args = parser.parse_args()
     cases = []
     for kind in ('single', 'events'):
@@ -102,22 +103,18 @@ def main():
             print(f'{kind:6s} {cases[-1]["message"]:9s}: {rate:8.0f} round trips/s, '
                   f'{cpu:6.0f} us CPU each', flush=True)
     base = cases[0]['round_trips_per_s']
-    print('\n| executor | message | round trips/s | CPU us / round trip | ratio |')
-    print('|---|---|---|---|---|')
     for c in cases:
         c['ratio_to_single_objects'] = c['round_trips_per_s'] / base
-        print(f"| {c['executor']} | {c['message']} | {c['round_trips_per_s']:.0f} | "
-              f"{c['cpu_us_per_round_trip']:.0f} | {c['ratio_to_single_objects']:.2f} |")
+    print()
+    print_table(('executor', 'message', 'round trips/s', 'CPU us / round trip', 'ratio'),
+                ((c['executor'], c['message'], f"{c['round_trips_per_s']:.0f}",
+                  f"{c['cpu_us_per_round_trip']:.0f}", f"{c['ratio_to_single_objects']:.2f}")
+                 for c in cases))
     costs = conversion_costs()
-    print('\n| per call | us |')
-    print('|---|---|')
-    for name, us in costs.items():
-        print(f'| {name} | {us:.1f} |')
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump({'round_trips': args.round_trips, 'cases': cases,
-                       'conversion_us': costs}, f, indent=2)
-        print(f'\nwritten to {args.json}')
+    print()
+    print_table(('per call', 'us'), ((name, f'{us:.1f}') for name, us in costs.items()))
+    write_json(args.json, {'round_trips': args.round_trips, 'cases': cases,
+                           'conversion_us': costs})
     return 0
 
 

@@ -20,13 +20,13 @@ Usage: ``python benchmarks/lockstep_throughput.py [--layouts shared isolated]
 """
 
 import argparse
-import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
 
+from _report import add_json_option, print_table, write_json
 import numpy as np
 
 LAYOUTS = ('shared', 'controllers', 'isolated')
@@ -108,7 +108,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--round-trips', type=int, default=3000)
     parser.add_argument('--layouts', nargs='+', default=list(LAYOUTS), choices=LAYOUTS)
-    parser.add_argument('--json', help='write the results to this file')
+    add_json_option(parser)
     parser.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.echo:
@@ -137,16 +137,13 @@ def main():
     print()
     print(f'naive ping-pong: {rate:.0f} round trips/s (p50 {p50:.2f} ms, p99 {p99:.2f} ms)')
     print()
-    print('| layout | lockstep steps/s | ratio to ping-pong | simulator process CPU per step |')
-    print('|---|---|---|---|')
-    for r in results['layouts']:
-        cpu = r['simulator_process_cpu_us_per_step']
-        print(f"| {r['layout']} | {r['lockstep_steps_per_s']:.0f} | {r['ratio']:.2f} | "
-              + ('-' if cpu is None else f'{cpu:.0f} us') + ' |')
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump(results, f, indent=2)
-        print(f'\nwritten to {args.json}')
+    print_table(('layout', 'lockstep steps/s', 'ratio to ping-pong',
+                 'simulator process CPU per step'),
+                ((r['layout'], f"{r['lockstep_steps_per_s']:.0f}", f"{r['ratio']:.2f}",
+                  '-' if r['simulator_process_cpu_us_per_step'] is None
+                  else f"{r['simulator_process_cpu_us_per_step']:.0f} us")
+                 for r in results['layouts']))
+    write_json(args.json, results)
     return 0
 
 

@@ -16,12 +16,12 @@ Usage: ``python benchmarks/mux_latency.py [--round-trips 3000] [--json F]``
 """
 
 import argparse
-import json
 import os
 import subprocess
 import sys
 import time
 
+from _report import add_json_option, print_table, write_json
 import numpy as np
 
 JOINTS = ('joint1', 'joint2')
@@ -107,7 +107,7 @@ def measure(peer_cmd, round_trips, env):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--round-trips', type=int, default=3000)
-    parser.add_argument('--json', help='write the results to this file')
+    add_json_option(parser)
     parser.add_argument('--relay', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.relay:
@@ -130,17 +130,13 @@ def main():
     results['added_p50_ms'] = mux['p50_ms'] - base['p50_ms']
     results['added_p99_ms'] = mux['p99_ms'] - base['p99_ms']
     print()
-    print('| path | round trip p50 (ms) | p99 (ms) | round trips/s |')
-    print('|---|---|---|---|')
-    for name in ('baseline relay', 'command_mux'):
-        r = results[name]
-        print(f"| {name} | {r['p50_ms']:.3f} | {r['p99_ms']:.3f} | "
-              f"{r['round_trips_per_s']:.0f} |")
+    print_table(('path', 'round trip p50 (ms)', 'p99 (ms)', 'round trips/s'),
+                ((name, f"{results[name]['p50_ms']:.3f}", f"{results[name]['p99_ms']:.3f}",
+                  f"{results[name]['round_trips_per_s']:.0f}")
+                 for name in ('baseline relay', 'command_mux')))
     print(f"\ncommand_mux adds {results['added_p50_ms'] * 1e3:.0f} us (p50), "
           f"{results['added_p99_ms'] * 1e3:.0f} us (p99) over the minimal relay")
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump(results, f, indent=2)
+    write_json(args.json, results)
     return 0
 
 

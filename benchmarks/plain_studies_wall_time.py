@@ -26,6 +26,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 TREE = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
+from _report import add_json_option, write_json  # noqa: E402
 from compare_study_results import compare  # noqa: E402
 
 
@@ -47,7 +48,7 @@ def main(argv=None):
                         help='source tree of the version to compare with')
     parser.add_argument('--studies', nargs='+', default=['cmm', 'flexible-arm', 'flywheel'])
     parser.add_argument('--repeat', type=int, default=1)
-    parser.add_argument('--json', help='write the runs to this file')
+    add_json_option(parser)
     args = parser.parse_args(argv)
     if not os.path.isdir(os.path.join(args.baseline_tree, 'flexarm_control')):
         parser.error(f'{args.baseline_tree} has no flexarm_control package')
@@ -73,9 +74,7 @@ def main(argv=None):
                           f'(load {load:.2f}; metrics: max rel. diff '
                           f'{check["max_rel"]:.2g}, {len(check["mismatch"])} beyond 1e-12)',
                           flush=True)
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump(runs, f, indent=2)
+    write_json(args.json, runs, announce=False)
     return 0 if all(r['metrics_beyond_1e-12'] == 0 for r in runs) else 1
 
 

@@ -20,10 +20,10 @@ Usage: ``python benchmarks/realtime_latency.py --seconds 60 [--layouts shared is
 """
 
 import argparse
-import json
 import sys
 import tempfile
 
+from _report import add_json_option, print_table, write_json
 import numpy as np
 
 LAYOUTS = ('shared', 'controllers', 'isolated')
@@ -63,7 +63,7 @@ def main():
     parser.add_argument('--priority', type=int, default=0,
                         help='SCHED_FIFO priority of the stepping thread (0: none)')
     parser.add_argument('--delay', type=int, default=0, help='command_delay_samples')
-    parser.add_argument('--json', help='write the results to this file')
+    add_json_option(parser)
     args = parser.parse_args()
     from flexarm_control.experiments.domains import hold_domain_id
     domain = hold_domain_id()
@@ -72,16 +72,13 @@ def main():
         print(f'real time, layout {layout}, {args.seconds:.0f} s ...', flush=True)
         results.append(run(layout, args.seconds, domain, args.priority, args.delay))
     print()
-    print('| layout | samples | latency p50 / p99 / max (ms) | missed | realtime factor |')
-    print('|---|---|---|---|---|')
-    for r in results:
-        print(f"| {r['layout']} | {r['samples']} | {r['latency_p50_ms']:.3f} / "
-              f"{r['latency_p99_ms']:.3f} / {r['latency_max_ms']:.3f} | "
-              f"{r['missed_fraction'] * 100:.3f} % | {r['realtime_factor']:.4f} |")
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump({'seconds': args.seconds, 'runs': results}, f, indent=2)
-        print(f'\nwritten to {args.json}')
+    print_table(('layout', 'samples', 'latency p50 / p99 / max (ms)', 'missed',
+                 'realtime factor'),
+                ((r['layout'], r['samples'], f"{r['latency_p50_ms']:.3f} / "
+                  f"{r['latency_p99_ms']:.3f} / {r['latency_max_ms']:.3f}",
+                  f"{r['missed_fraction'] * 100:.3f} %", f"{r['realtime_factor']:.4f}")
+                 for r in results))
+    write_json(args.json, {'seconds': args.seconds, 'runs': results})
     return 0
 
 
