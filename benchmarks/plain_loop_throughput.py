@@ -6,8 +6,11 @@ For one representative experiment of each study it times, interleaved and repeat
 less):
 
 * ``loop``: :func:`flexarm_control.experiments.runner.run_plain_loop` (the optimised loop);
-* ``reference_loop``: the pre-optimisation loop and plant models kept verbatim in
-  ``benchmarks/reference_plain_loop.py`` (the baseline; its samples are checked equal);
+* ``reference_loop``: the pre-optimisation loop and plant models, from git history at
+  ``benchmarks/_baseline.BASELINE_COMMIT`` (checked out into a temporary worktree and run in
+  a child process; its CPU time is measured there; its samples are checked equal). Without
+  git history it says so and runs the current loop only (the reference figures are then
+  null in the JSON);
 * ``plant_only``: the plant alone, stepped with the loop's recorded applied efforts
   (``sense``/``true_values``/``step``: the part no loop can remove).
 
@@ -17,7 +20,8 @@ and prints samples/s of each and the speed-up ``loop / reference_loop``::
 """
 
 import argparse
-import json
+import contextlib
+import math
 import os
 import sys
 import time
@@ -26,8 +30,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+from _baseline import (  # noqa: E402
+    BASELINE_COMMIT, baseline_tree, BaselineProcess, BaselineUnavailable)
+from _report import add_json_option, write_json  # noqa: E402
 from flexarm_control.experiments import get_experiment, runner  # noqa: E402
-from reference_plain_loop import run_reference_loop  # noqa: E402
 
 EXPERIMENTS = {
     'flywheel_rig': 'flywheel-pid-circle-coupled',
@@ -60,52 +66,68 @@ def plant_only(experiment, efforts):
     return time.process_time() - t0
 
 
-def measure(name, repeat):
-    """Return the figures of one plant's experiment."""
+def measure(name, repeat, baseline=None):
+    """Return the figures of one plant's experiment (``baseline``: a BaselineProcess)."""
     experiment = get_experiment(EXPERIMENTS[name])
     best = {'loop': np.inf, 'reference_loop': np.inf, 'plant_only': np.inf}
     for _ in range(repeat):
         t, new = _cpu(lambda: runner.run_plain_loop(experiment))
         best['loop'] = min(best['loop'], t)
-        t, old = _cpu(lambda: run_reference_loop(experiment))
-        best['reference_loop'] = min(best['reference_loop'], t)
+        if baseline is not None:
+            old = baseline.loop(experiment.name)
+            best['reference_loop'] = min(best['reference_loop'], old['cpu_s'])
         best['plant_only'] = min(best['plant_only'],
                                  plant_only(experiment, new.applied_command))
-    for field in FIELDS:
-        if not np.array_equal(getattr(new, field), getattr(old, field), equal_nan=True):
-            raise SystemExit(f'{name}: the loop and the reference differ in {field}')
+    if baseline is not None:
+        for field in FIELDS:
+            if not np.array_equal(getattr(new, field), old[field], equal_nan=True):
+                raise SystemExit(f'{name}: the loop and the reference differ in {field}')
     samples = new.samples
     out = {'experiment': experiment.name, 'samples': samples}
     for key, seconds in best.items():
-        out[f'{key}_samples_per_s'] = samples / seconds
-        out[f'{key}_us_per_sample'] = 1e6 * seconds / samples
-    out['speedup_vs_reference'] = best['reference_loop'] / best['loop']
+        measured = math.isfinite(seconds)
+        out[f'{key}_samples_per_s'] = samples / seconds if measured else None
+        out[f'{key}_us_per_sample'] = 1e6 * seconds / samples if measured else None
+    out['speedup_vs_reference'] = (best['reference_loop'] / best['loop']
+                                   if baseline is not None else None)
     return out
+
+
+def _figure(value, unit=''):
+    return f'{value:.0f}{unit}' if value is not None else '-'
 
 
 def main(argv=None):
     """Print (and optionally write as JSON) the throughput of each plant's plain loop."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--repeat', type=int, default=3, help='runs of each, best kept')
-    parser.add_argument('--json', help='write the figures to this file')
+    add_json_option(parser)
     args = parser.parse_args(argv)
     if args.repeat < 1:
         parser.error('--repeat must be >= 1')
     results = {}
-    print(f'{"plant":<14} {"experiment":<30} {"loop":>10} {"reference":>10} '
-          f'{"plant only":>10} {"speed-up":>9}   (samples/s, CPU time, best of '
-          f'{args.repeat})')
-    for name in EXPERIMENTS:
-        r = measure(name, args.repeat)
-        results[name] = r
-        print(f'{name:<14} {r["experiment"]:<30} {r["loop_samples_per_s"]:>10.0f} '
-              f'{r["reference_loop_samples_per_s"]:>10.0f} '
-              f'{r["plant_only_samples_per_s"]:>10.0f} '
-              f'{r["speedup_vs_reference"]:>8.2f}x')
+    with contextlib.ExitStack() as stack:
+        try:
+            baseline = stack.enter_context(
+                BaselineProcess(stack.enter_context(baseline_tree())))
+            print(f'reference: the loop and plants of commit {BASELINE_COMMIT[:12]} '
+                  '(git worktree, child process)')
+        except BaselineUnavailable as exc:
+            baseline = None
+            print(f'no reference: {exc}; the current loop only')
+        print(f'{"plant":<14} {"experiment":<30} {"loop":>10} {"reference":>10} '
+              f'{"plant only":>10} {"speed-up":>9}   (samples/s, CPU time, best of '
+              f'{args.repeat})')
+        for name in EXPERIMENTS:
+            r = measure(name, args.repeat, baseline)
+            results[name] = r
+            speedup = r['speedup_vs_reference']
+            print(f'{name:<14} {r["experiment"]:<30} {_figure(r["loop_samples_per_s"]):>10} '
+                  f'{_figure(r["reference_loop_samples_per_s"]):>10} '
+                  f'{_figure(r["plant_only_samples_per_s"]):>10} '
+                  + (f'{speedup:>8.2f}x' if speedup is not None else f'{"-":>9}'))
     results['load_average'] = os.getloadavg()
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump(results, f, indent=2)
+    write_json(args.json, results, announce=False)
     return 0
 
 

@@ -1,11 +1,19 @@
 """
 The optimised plain loop and plants equal, bit for bit, the pre-optimisation ones.
 
-``benchmarks/reference_plain_loop.py`` keeps the loop and the three plant models as they
-were before the speed work (verbatim). Both run here in the same process (the same libm,
-the same numpy), so any difference is a change of the arithmetic, not of the machine.
+The baseline is the code of :data:`benchmarks._baseline.BASELINE_COMMIT` (the commit before
+the plain-loop speed work), checked out from git history into a temporary worktree and run
+in a child process (``benchmarks/_baseline.py``), so old and new modules never share one
+interpreter. Both are computed here, in the same test run, on this machine, with the same
+Python, numpy and libm: the tolerance is zero (equal bits, the sign of zero included),
+because any difference is then a change of the arithmetic, not of the machine.
+
+Without git history (a source tarball, a shallow clone) these tests skip, saying so; the
+study numbers (``test/test_study_numbers.py``) then still guard every study's plain-loop
+results against the committed baseline.
 """
 
+import contextlib
 import os
 import sys
 
@@ -20,10 +28,20 @@ from flexarm_plants.flywheel_rig import FlywheelRig, FlywheelRigParams
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                 'benchmarks'))
-import reference_plain_loop as reference  # noqa: E402
+from _baseline import (  # noqa: E402
+    baseline_tree, BaselineProcess, BaselineUnavailable, LOOP_FIELDS)
 
-FIELDS = ('times', 'position', 'velocity', 'effort', 'command', 'applied_command',
-          'true_position', 'true_velocity', 'true_effort', 'coupling_torque')
+
+@pytest.fixture(scope='module')
+def baseline():
+    """The baseline commit's modules in a child process (the test skips without git)."""
+    with contextlib.ExitStack() as stack:
+        try:
+            tree = stack.enter_context(baseline_tree())
+        except BaselineUnavailable as exc:
+            pytest.skip(f'no git history for the baseline ({exc}); test_study_numbers.py '
+                        'still guards the plain-loop results')
+        yield stack.enter_context(BaselineProcess(tree))
 
 
 def _assert_bit_equal(a, b, label):
@@ -40,57 +58,56 @@ def _assert_bit_equal(a, b, label):
     'arm-gpi-omega1x-coulomb', 'arm-integral-omega1.3x-frictionless',
     'cmm-flexible-ptc-93.8', 'cmm-rigid-pi-93.8', 'cmm-flexible-ptc-93.8-sat10'])
 @pytest.mark.parametrize('delay', [0, 1])
-def test_the_loop_reproduces_the_reference_loop_bit_for_bit(name, delay):
-    e = get_experiment(name)
-    new = runner.run_plain_loop(e, command_delay_samples=delay)
-    old = reference.run_reference_loop(e, command_delay_samples=delay)
-    for field in FIELDS:
-        _assert_bit_equal(getattr(new, field), getattr(old, field), field)
-    assert new.truth_names == old.truth_names and new.joint_names == old.joint_names
+def test_the_loop_reproduces_the_reference_loop_bit_for_bit(baseline, name, delay):
+    new = runner.run_plain_loop(get_experiment(name), command_delay_samples=delay)
+    old = baseline.loop(name, command_delay_samples=delay)
+    for field in LOOP_FIELDS:
+        _assert_bit_equal(getattr(new, field), old[field], field)
+    assert list(new.joint_names) == old['joint_names']
+    assert (None if new.truth_names is None else list(new.truth_names)) == old['truth_names']
 
 
 def _compare_plants(new, old, commands):
+    """Step the current plant as the baseline one was stepped; every record equal."""
     for k, command in enumerate(commands):
-        m_new, m_old = new.measure(), old.measure()
+        m_new, t_new = new.measure(), new.truth()
         for field in ('position', 'velocity', 'effort', 'coupling_torque'):
-            _assert_bit_equal(getattr(m_new, field), getattr(m_old, field), f'{k} {field}')
-        t_new, t_old = new.truth(), old.truth()
-        assert t_new.names == t_old.names
+            _assert_bit_equal(getattr(m_new, field), None if f'measure_{field}' not in old
+                              else old[f'measure_{field}'][k], f'{k} {field}')
+        assert list(t_new.names) == old['truth_names']
         for field in ('position', 'velocity', 'effort'):
-            _assert_bit_equal(getattr(t_new, field), getattr(t_old, field), f'{k} {field}')
+            _assert_bit_equal(getattr(t_new, field), old[f'truth_{field}'][k], f'{k} {field}')
         new.step(command)
-        old.step(command)
-    assert new.time == old.time
+    assert new.time == old['time']
 
 
 @pytest.mark.parametrize('options', [{}, {'coupled': False}, {'friction': False},
                                      {'tacho_noise_std': 0.0}])
-def test_flywheel_rig_steps_as_before(options):
+def test_flywheel_rig_steps_as_before(baseline, options):
     rng = np.random.default_rng(3)
     commands = rng.uniform(-7.0, 7.0, size=(1500, 2))
     commands[::9] = 0.0  # sticking and the sign of zero
-    params = FlywheelRigParams(**options)
-    _compare_plants(FlywheelRig(params, 1e-3, (0.3, -0.2), (0.5, 0.0)),
-                    reference.ReferenceFlywheelRig(params, 1e-3, (0.3, -0.2), (0.5, 0.0)),
-                    commands)
+    args = [(0.3, -0.2), (0.5, 0.0)]
+    _compare_plants(FlywheelRig(FlywheelRigParams(**options), 1e-3, *args),
+                    baseline.plant('flywheel_rig', options, 1e-3, args, commands), commands)
 
 
 @pytest.mark.parametrize('options', [{}, {'coulomb_friction': False},
                                      {'coupling_torque_noise_std': 0.01}])
-def test_flexible_arm_steps_as_before(options):
+def test_flexible_arm_steps_as_before(baseline, options):
     rng = np.random.default_rng(4)
     commands = rng.uniform(-2.5, 2.5, size=(1500, 1))
     commands[200:500] = 0.01  # inside the friction dead band: stick and slip
-    params = FlexibleArmParams(**options)
-    _compare_plants(FlexibleArm(params, 1e-3, (0.2,)),
-                    reference.ReferenceFlexibleArm(params, 1e-3, (0.2,)), commands)
+    args = [(0.2,)]
+    _compare_plants(FlexibleArm(FlexibleArmParams(**options), 1e-3, *args),
+                    baseline.plant('flexible_arm', options, 1e-3, args, commands), commands)
 
 
 @pytest.mark.parametrize('options', [{}, {'drive': 'flexible'},
                                      {'tacho_noise_std': 1e-4, 'scale_resolution': 0.0}])
-def test_cmm_axes_step_as_before(options):
+def test_cmm_axes_step_as_before(baseline, options):
     rng = np.random.default_rng(5)
     commands = rng.uniform(-1.0, 1.0, size=(800, 2))
-    params = CmmAxesParams(**options)
-    _compare_plants(CmmAxes(params, 0.004, (0.01, 0.02)),
-                    reference.ReferenceCmmAxes(params, 0.004, (0.01, 0.02)), commands)
+    args = [(0.01, 0.02)]
+    _compare_plants(CmmAxes(CmmAxesParams(**options), 0.004, *args),
+                    baseline.plant('cmm', options, 0.004, args, commands), commands)
