@@ -1,5 +1,5 @@
 # dic on the 6-joint arm (PUMA 560, config/arm6_plant.yaml), one node per joint.
-# Written by `flexarm tune arm6` (flexarm_control/design/arm6_tuning.py; the
+# Written by `flexarm tune arm6` (flexarm_control/experiments/arm6_tuning.py; the
 # procedure in docs/arm6.md): J = M_ii at the nominal pose, poles s*(-10,-40,-80,
 # -300) rad/s with s from the velocity-quantum rule, own gains from the stability
 # conditions with the model's disturbance rate bound. Per joint:

@@ -124,7 +124,7 @@ def cmd_study(args):
 
 
 def cmd_tune_arm6(args):
-    from flexarm_control.design import arm6_tuning
+    from flexarm_control.experiments import arm6_tuning
     t0 = time.monotonic()
     laws = args.laws or list(arm6_tuning.LAWS)
     designs = arm6_tuning.design()
@@ -327,8 +327,11 @@ def build_parser():
     add_evaluate(sub)
     _add_replay_commands(sub)
     from flexarm_control.design import register_cli as add_designs
+    from flexarm_control.experiments.cmm_design import register_cli as add_ptc_design
     design = sub.add_parser('design', help='controller design procedures')
-    add_designs(design.add_subparsers(dest='design', required=True))
+    designs = design.add_subparsers(dest='design', required=True)
+    add_designs(designs)
+    add_ptc_design(designs)
     sub.add_parser('list', help='list the experiments').set_defaults(
         func=lambda args: print('\n'.join(_experiment_names())) or 0)
     return parser

@@ -19,14 +19,13 @@ from flexarm_control.controllers import make_controller
 from flexarm_control.controllers.base import JointMeasurement, ReferenceSample
 from flexarm_control.controllers.cascaded_pid import (
     cascade_characteristic_polynomial, CascadedPidGains)
-from flexarm_control.design import arm6_tuning
 from flexarm_control.evaluation.kinematics import parse_kinematics
 from flexarm_control.evaluation.path_error import path_distance
-from flexarm_control.experiments import arm6, get_experiment, study_module
+from flexarm_control.experiments import arm6, arm6_tuning, get_experiment, study_module
+from flexarm_control.experiments.arm6 import arm6_trajectory, model_physics
 from flexarm_control.experiments.runner import (
     config_path, resolved_parameters, run_plain_loop, SIMULATOR_NODE)
-from flexarm_control.trajectories.arm6 import (
-    arm6_trajectory, CIRCLE_RADIUS, joint_out_and_back, model_physics, NOMINAL_POSE)
+from flexarm_control.trajectories.arm6 import CIRCLE_RADIUS, joint_out_and_back, NOMINAL_POSE
 
 TS = 0.001
 ENCODER_STEP = 2 * math.pi / 2 ** 20  # config/arm6_plant.yaml

@@ -34,7 +34,7 @@ from _baseline import (  # noqa: E402
 
 @pytest.fixture(scope='module')
 def baseline():
-    """The baseline commit's modules in a child process (the test skips without git)."""
+    """Yield the baseline commit's modules in a child process (skip without git)."""
     with contextlib.ExitStack() as stack:
         try:
             tree = stack.enter_context(baseline_tree())

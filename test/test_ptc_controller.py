@@ -11,7 +11,8 @@ from flexarm_control.controllers import make_controller
 from flexarm_control.controllers.base import (
     InvalidMeasurement, JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.ptc import PrecisionTracking, PrecisionTrackingGains
-from flexarm_control.design.ptc_design import closed_loop, cmm_plant, design_ptc
+from flexarm_control.design.ptc_design import closed_loop, design_ptc
+from flexarm_control.experiments.cmm_design import cmm_plant
 from flexarm_plants.cmm_axis import CmmAxes, CmmAxesParams
 from law_faults import assert_recovers, CASES, fault_cases
 

@@ -14,8 +14,9 @@ import yaml
 
 from flexarm_control.cli import main as cli_main
 from flexarm_control.design.ptc_design import (
-    closed_loop, cmm_plant, DEFAULT_CS0, design_ptc, discretize, DiscreteTF, fir_inverse,
+    closed_loop, DEFAULT_CS0, design_ptc, discretize, DiscreteTF, fir_inverse,
     pi_controller, ultimate_gain, zero_damping_ratio, ziegler_nichols_pi)
+from flexarm_control.experiments.cmm_design import cmm_plant
 from flexarm_plants.cmm_axis import axis_model, CmmAxesParams
 
 T = 0.004

@@ -7,7 +7,9 @@ Each design module offers pure functions and a ``register_cli(subparsers)`` that
 
 import importlib
 
-DESIGN_MODULES = ('flexarm_control.design.gpi_design', 'flexarm_control.design.ptc_design')
+#: Modules with a ``register_cli``. ``flexarm design ptc`` needs the CMM plant model, so it
+#: is :mod:`flexarm_control.experiments.cmm_design`'s, which ``flexarm`` adds itself.
+DESIGN_MODULES = ('flexarm_control.design.gpi_design',)
 
 
 def register_cli(subparsers):

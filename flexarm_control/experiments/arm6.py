@@ -6,7 +6,7 @@ Every experiment ``arm6-<law>-<trajectory>`` is a
 MuJoCo model of ``flexarm_plants/models/arm6.xml`` with gravity, friction, stops and the
 drives' torque limits; 20-bit encoders, differenced velocity, joint torque sensors) and
 ``config/arm6_<law>.yaml`` (one controller node per joint, each tuned on its own joint by
-:mod:`flexarm_control.design.arm6_tuning`), on one of the references of
+:mod:`flexarm_control.experiments.arm6_tuning`), on one of the references of
 :mod:`flexarm_control.trajectories.arm6` (``joint``: all joints out and back through
 gravity and coupling; ``cartesian``: the tool once round a vertical circle, by inverse
 kinematics). The arm starts at rest at the reference's first pose.
@@ -19,6 +19,7 @@ joint's torque command (what the law commands; the evaluator's own index is of t
 :mod:`flexarm_control.experiments.study`.
 """
 
+import functools
 from functools import partial
 import os
 
@@ -28,7 +29,7 @@ from flexarm_control.experiments import runner
 from flexarm_control.experiments.study import (
     find_row as _find, format_significant as _fmt, run_mode, StudyTables, study_runner)
 from flexarm_control.trajectories.arm6 import (
-    arm6_trajectory, JOINT_NAMES, MODEL_FILE, TOOL_SITE, TRAJECTORIES)
+    cartesian_circle, JOINT_NAMES, joint_out_and_back, MODEL_FILE, TOOL_SITE, TRAJECTORIES)
 
 STUDY = 'arm6'
 LAWS = ('pid', 'tarokh', 'dic', 'ddic')
@@ -37,6 +38,28 @@ PLANT_CONFIG = 'arm6_plant.yaml'
 KINEMATICS = f'mujoco:{MODEL_FILE}:{TOOL_SITE}'
 SETTLE_TIME = 0.5
 CHATTERING_CUTOFF_HZ = 20.0
+
+
+@functools.lru_cache(maxsize=None)
+def model_physics(model_file=MODEL_FILE):
+    """Return the model's :class:`~flexarm_plants.mujoco_plant.MujocoPhysics` (for queries)."""
+    from flexarm_plants.mujoco_plant import MujocoPhysics
+    return MujocoPhysics(model_file, JOINT_NAMES)
+
+
+@functools.lru_cache(maxsize=16)
+def arm6_trajectory(name, sample_time):
+    """
+    Return the reference named ``name`` (:data:`TRAJECTORIES`) at ``sample_time``.
+
+    Cached: the Cartesian one's inverse kinematics is done once per process.
+    """
+    if name == 'joint':
+        return joint_out_and_back(sample_time)
+    if name == 'cartesian':
+        return cartesian_circle(sample_time, model_physics())
+    raise ValueError(f'arm6 trajectory must be one of {", ".join(TRAJECTORIES)} '
+                     f'(got {name!r})')
 
 
 def experiment_name(law, trajectory):

@@ -26,7 +26,8 @@ import os
 import numpy as np
 
 from flexarm_control.design.ptc_design import (
-    closed_loop, cmm_plant, design_ptc, pi_controller, ultimate_gain, ziegler_nichols_pi)
+    closed_loop, design_ptc, pi_controller, ultimate_gain, ziegler_nichols_pi)
+from flexarm_control.experiments.cmm_design import cmm_plant
 from flexarm_control.evaluation.metrics import error_statistics
 from flexarm_control.evaluation.path_error import signed_path_distance
 from flexarm_control.experiments import runner

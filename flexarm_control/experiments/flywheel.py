@@ -147,13 +147,6 @@ def write_reports(experiment, result, recording, output_dir):
     write(result, output_dir, title=experiment.name)
 
 
-def run_study(output_dir, through_ros=True, domain_id=None, progress=print, **options):
-    """Run the whole study (:mod:`~flexarm_control.experiments.flywheel_study`)."""
-    from flexarm_control.experiments.flywheel_study import run_study as run
-    return run(output_dir, through_ros=through_ros, domain_id=domain_id, progress=progress,
-               **options)
-
-
 def forward_kinematics():
     """Return the SCARA forward kinematics of the study (q (N,2) -> points (N,2), m)."""
     return default_kinematics().forward

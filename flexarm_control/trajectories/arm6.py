@@ -23,10 +23,11 @@ PUMA 560, arm forward and bent, wrist off its singularity) and are rest-to-rest:
 
 Every value comes from the MuJoCo model the plant steps (``flexarm_plants/models``), so
 the kinematics of the references and of the evaluation (``mujoco:arm6.xml:tool``) are the
-plant's.
+plant's. The model is the caller's argument (this layer imports no plant): the study
+(:mod:`flexarm_control.experiments.arm6`) builds it and names the references
+(``arm6_trajectory``).
 """
 
-import functools
 import math
 
 import numpy as np
@@ -36,7 +37,7 @@ from .sampled import SampledTrajectory, sample_times
 
 __all__ = ['CIRCLE_RADIUS', 'CIRCLE_TIME', 'JOINT_DISPLACEMENT', 'JOINT_MOVE_TIME',
            'JOINT_NAMES', 'MODEL_FILE', 'NOMINAL_POSE', 'TOOL_SITE', 'TRAJECTORIES',
-           'arm6_trajectory', 'cartesian_circle', 'joint_out_and_back', 'model_physics']
+           'cartesian_circle', 'joint_out_and_back', 'solve_pose']
 
 MODEL_FILE = 'arm6.xml'
 TOOL_SITE = 'tool'
@@ -50,13 +51,6 @@ JOINT_HOLD_TIME = 0.5   # s at the far pose
 CIRCLE_RADIUS = 0.15    # m
 CIRCLE_TIME = 3.0       # s, once round
 TRAJECTORIES = ('joint', 'cartesian')
-
-
-@functools.lru_cache(maxsize=None)
-def model_physics(model_file=MODEL_FILE):
-    """Return the model's :class:`~flexarm_plants.mujoco_plant.MujocoPhysics` (for queries)."""
-    from flexarm_plants.mujoco_plant import MujocoPhysics
-    return MujocoPhysics(model_file, JOINT_NAMES)
 
 
 def _leg(start, displacement, duration, times):
@@ -129,8 +123,8 @@ def solve_pose(physics, site, point, rotation, guess, tolerance=1e-12, iteration
                      f'{np.max(np.abs(error)):.2e})')
 
 
-def cartesian_circle(sample_time, start=NOMINAL_POSE, radius=CIRCLE_RADIUS,
-                     duration=CIRCLE_TIME, model_file=MODEL_FILE, site=TOOL_SITE):
+def cartesian_circle(sample_time, physics, start=NOMINAL_POSE, radius=CIRCLE_RADIUS,
+                     duration=CIRCLE_TIME, site=TOOL_SITE):
     """
     Tool point once round a vertical circle, orientation held, through inverse kinematics.
 
@@ -148,8 +142,12 @@ def cartesian_circle(sample_time, start=NOMINAL_POSE, radius=CIRCLE_RADIUS,
         Circle radius, m.
     duration : float
         Time once round, s.
-    model_file, site : str
-        The model and its tool site.
+    physics : MujocoPhysics
+        The robot's model (``site_id``, ``site_kinematics``), e.g.
+        :func:`flexarm_control.experiments.arm6.model_physics`; given by the caller, so
+        that this module needs no plant.
+    site : str
+        The model's tool site.
 
     Returns
     -------
@@ -157,7 +155,6 @@ def cartesian_circle(sample_time, start=NOMINAL_POSE, radius=CIRCLE_RADIUS,
         Named :data:`JOINT_NAMES`.
 
     """
-    physics = model_physics(model_file)
     sid = physics.site_id(site)
     q0 = np.asarray(start, dtype=float)
     p0, r0, _ = physics.site_kinematics(q0, sid)
@@ -187,18 +184,3 @@ def cartesian_circle(sample_time, start=NOMINAL_POSE, radius=CIRCLE_RADIUS,
     # Rest to rest: the profile's acceleration is zero at both ends (jerk-limited).
     accelerations[0] = accelerations[-1] = 0.0
     return SampledTrajectory(JOINT_NAMES, times, positions, velocities, accelerations)
-
-
-@functools.lru_cache(maxsize=16)
-def arm6_trajectory(name, sample_time):
-    """
-    Return the reference named ``name`` (:data:`TRAJECTORIES`) at ``sample_time``.
-
-    Cached: the Cartesian one's inverse kinematics is done once per process.
-    """
-    if name == 'joint':
-        return joint_out_and_back(sample_time)
-    if name == 'cartesian':
-        return cartesian_circle(sample_time)
-    raise ValueError(f'arm6 trajectory must be one of {", ".join(TRAJECTORIES)} '
-                     f'(got {name!r})')

@@ -149,8 +149,8 @@ def design(sample_time=None, trajectories=None):
         References for the disturbance bounds (default: the study's two).
 
     """
-    from flexarm_control.trajectories.arm6 import (
-        arm6_trajectory, NOMINAL_POSE, TRAJECTORIES)
+    from flexarm_control.experiments.arm6 import arm6_trajectory
+    from flexarm_control.trajectories.arm6 import NOMINAL_POSE, TRAJECTORIES
     plant, plant_ts = _plant()
     ts = plant_ts if sample_time is None else float(sample_time)
     physics = plant.physics
@@ -230,7 +230,7 @@ def controller_document(law, designs, sample_time):
 def header(law, designs):
     """Return the comment block of ``config/arm6_<law>.yaml``."""
     lines = [f'# {law} on the 6-joint arm (PUMA 560, config/arm6_plant.yaml), one node per joint.',
-             '# Written by `flexarm tune arm6` (flexarm_control/design/arm6_tuning.py; the',
+             '# Written by `flexarm tune arm6` (flexarm_control/experiments/arm6_tuning.py; the',
              '# procedure in docs/arm6.md): J = M_ii at the nominal pose, poles s*(-10,-40,-80,',
              '# -300) rad/s with s from the velocity-quantum rule, own gains from the stability',
              '# conditions with the model\'s disturbance rate bound. Per joint:']
