@@ -74,6 +74,10 @@ class FlywheelRigParams(PlantParams):
         Encoder quantization step in rad, > 0.
     tacho_noise_std : float
         Standard deviation of the tachometer noise in rad/s, >= 0.
+    torque_noise_std : float
+        Standard deviation of white noise on the torque test point after its low-pass, in
+        N m, >= 0 (0: the ideal sensor; drawn from its own generator, so the tacho noise
+        is the same with or without it).
     torque_filter_cutoff : float
         Cut-off of the torque test-point low-pass in Hz, > 0.
     integration_substeps : int
@@ -99,6 +103,7 @@ class FlywheelRigParams(PlantParams):
     no_load_speed: tuple = param((2.5, 2.5), gt=0.0, length=2, note=_PAIR)
     encoder_step: float = param(math.pi * 1e-5, gt=0.0)
     tacho_noise_std: float = param(1e-3, ge=0.0)
+    torque_noise_std: float = param(0.0, ge=0.0)
     torque_filter_cutoff: float = param(100.0, gt=0.0)
     integration_substeps: int = param(10, ge=1)
     seed: int = param(0, ge=0)
@@ -213,6 +218,8 @@ class FlywheelRig(Plant):
         self._effort = (0.0, 0.0)
         self._rng = np.random.default_rng(self._params.seed)
         self._noise = NoiseStream(self._rng, 2)
+        self._torque_noise_stream = NoiseStream(
+            np.random.default_rng([self._params.seed, 1]), 2)
         self._draw_tacho_noise()
 
     @staticmethod
@@ -230,6 +237,12 @@ class FlywheelRig(Plant):
             self._tacho_noise = (std * z1, std * z2)
         else:
             self._tacho_noise = (0.0, 0.0)
+        std = self._params.torque_noise_std
+        if std > 0.0:
+            z1, z2 = self._torque_noise_stream.next()
+            self._torque_noise = (std * z1, std * z2)
+        else:
+            self._torque_noise = None
 
     @property
     def position(self):
@@ -514,9 +527,12 @@ class FlywheelRig(Plant):
         """
         step = self._params.encoder_step
         n1, n2 = self._tacho_noise
+        effort = self._effort
+        if self._torque_noise is not None:
+            effort = (effort[0] + self._torque_noise[0], effort[1] + self._torque_noise[1])
         return ((round_half_even(self._q1 / step) * step,
                  round_half_even(self._q2 / step) * step),
-                (self._v1 + n1, self._v2 + n2), self._effort, None)
+                (self._v1 + n1, self._v2 + n2), effort, None)
 
     def true_values(self):
         """Return the flywheel angles, velocities and the torque applied last sample."""

@@ -258,3 +258,23 @@ def test_properties_and_time():
     assert_allclose(rig.time, 5 * TS, rtol=1e-12, atol=0)
     assert rig.sample_time == TS
     assert rig.joint_names == ('joint1', 'joint2')
+
+
+def test_torque_sensor_noise_has_its_std_and_leaves_the_tacho_noise_alone():
+    # The S2 sensitivity sweep's torque-sensor noise: white, of the given std, on the test
+    # point only, from its own generator (the nominal rig, std 0, is unchanged).
+    from flexarm_plants.flywheel_rig import FlywheelRig, FlywheelRigParams
+    quiet = FlywheelRig(FlywheelRigParams(), 0.001)
+    noisy = FlywheelRig(FlywheelRigParams(torque_noise_std=0.05), 0.001)
+    efforts, velocities = [], []
+    for _ in range(4000):
+        a, b = quiet.measure(), noisy.measure()
+        efforts.append(np.subtract(b.effort, a.effort))
+        velocities.append((tuple(a.velocity), tuple(b.velocity)))
+        quiet.step((0.5, 0.2))
+        noisy.step((0.5, 0.2))
+    assert all(va == vb for va, vb in velocities)
+    assert_allclose(np.std(efforts, axis=0), 0.05, rtol=0.05)  # 4000 draws: ~1.1 % spread
+    assert_allclose(np.mean(efforts, axis=0), 0.0, atol=0.005)
+    with pytest.raises(ValueError, match='torque_noise_std'):
+        FlywheelRigParams(torque_noise_std=-1.0)
