@@ -285,7 +285,7 @@ def plot_map(table, path):
     data = np.array([[r[f'{c}_margin'] if r[f'{c}_margin'] is not None else np.nan
                       for c in CLAIMS] for r in table], dtype=float)
     fig, ax = plt.subplots(figsize=(6.5, max(3.0, 0.17 * len(names) + 1.2)))
-    image = ax.imshow(data, aspect='auto', cmap='RdBu', norm=LogNorm(vmin=0.25, vmax=4.0))
+    image = ax.imshow(data, aspect='auto', cmap='RdBu', norm=LogNorm(vmin=0.5, vmax=2.0))
     ax.set_xticks(range(len(CLAIMS)), ['DIC lowest\nmax', 'DIC lowest\nRMS',
                                        'PID highest\nchattering'])
     ax.set_yticks(range(len(names)), names, fontsize=6)
