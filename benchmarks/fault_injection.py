@@ -83,6 +83,14 @@ def _progress_rates(log_path, kill_sample):
     return rate(before), rate(after)
 
 
+def _end_after_done(out, ended_at):
+    """Return the wall seconds from the simulator's ``done:`` line to the run's end."""
+    import re
+    with open(os.path.join(out, 'logs', 'plant_simulator.log')) as f:
+        m = re.search(r'\[INFO\] \[([\d.]+)\] \[plant_simulator\]: done:', f.read())
+    return ended_at - float(m.group(1)) if m else math.nan
+
+
 def _joint_errors(recording):
     ref = recording.reference_position()
     err = np.abs(ref - recording.true_position[:, :ref.shape[1]])
@@ -110,6 +118,7 @@ def kill_controller(mode, quick):
     bag = run_through_ros(e, out, domain_id=_domain(), verbose=False, mode=mode,
                           layout='isolated', controller_state=False, on_start=arm,
                           allow_dead=('joint2_controller',))
+    ended_at = time.time()
     rec = read_recording(bag)
     healthy = run_plain_loop(e) if mode == 'lockstep' else read_recording(
         run_through_ros(e, tempfile.mkdtemp(prefix='fault-healthy-'), domain_id=_domain(),
@@ -128,7 +137,8 @@ def kill_controller(mode, quick):
         'joint1_rms_change': float(rms[0] / h_rms[0] - 1.0),
         'dead_joint_zero_effort_samples': int(zero_after.size),
         'dead_joint_nonzero_after_death': int(np.count_nonzero(zero_after)),
-        'samples': int(answered.shape[0])}
+        'samples': int(answered.shape[0]),
+        'end_after_done_s': _end_after_done(out, ended_at)}
     if mode == 'lockstep':
         before, after = _progress_rates(os.path.join(out, 'logs', 'plant_simulator.log'),
                                         kill_sample)
@@ -364,12 +374,14 @@ def recorder_kill(quick):
                         allow_dead=('bag_recorder',))
     except Exception as exc:
         return {'crash': str(exc)}
+    ended_at = time.time()
     from flexarm_control.evaluation.recording import read_recording
     rec = read_recording(os.path.join(out, 'bag'))
     expected = kill_sample
     return {'killed_after_s': kill_after, 'samples_published_before_kill': expected,
             'samples_readable': int(rec.samples),
-            'readable_fraction': min(1.0, rec.samples / expected)}
+            'readable_fraction': min(1.0, rec.samples / expected),
+            'end_after_done_s': _end_after_done(out, ended_at)}
 
 
 # -- signals ------------------------------------------------------------------------------

@@ -34,6 +34,7 @@ from flexarm_control.ros_interface.node_parameters import (
 from flexarm_control.ros_interface.parameters import (
     declare_checked, ParameterError, per_item)
 from flexarm_control.timing import stamp_to_ns
+from flexarm_control.user_errors import describe_os_error
 from std_msgs.msg import Bool
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -101,7 +102,12 @@ class BagRecorderNode(Node):
         classes = [message_class(t) for t in types]
         self.bag_path = path
         self._writer = Writer(path, version=9, storage_plugin=STORAGES[storage])
-        self._writer.open()
+        try:
+            self._writer.open()
+        except OSError as exc:  # the bag's folder cannot be created there
+            self._writer = None
+            raise ParameterError(f'parameter bag_path: cannot create the bag '
+                                 f'{describe_os_error(exc, path)}') from None
         expected = per_item('expected_publishers', expected, len(topics), 0)
         expected_counts = per_item('expected_messages', expected_counts, len(topics), 0)
         self._expected_counts = dict(zip(topics, expected_counts))

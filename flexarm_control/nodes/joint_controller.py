@@ -47,13 +47,15 @@ from flexarm_control.ros_interface.diagnostics import (
 from flexarm_control.ros_interface.node_main import run_node
 from flexarm_control.ros_interface.node_parameters import publish_parameters
 from flexarm_control.ros_interface.parameters import (
-    DataclassParameters, declare_checked, ParameterError, refuse_changes, refuse_unknown)
+    check_overrides, DataclassParameters, declare_checked, ParameterError, refuse_changes,
+    refuse_unknown)
 from flexarm_control.ros_interface.publishing import GuardedPublisher
 from flexarm_control.ros_interface.torque_sources import (
     PAIRINGS, TORQUE_SOURCES, TorqueSource, WRENCH_AXES)
 from flexarm_control.ros_interface.wire_format import JointStateDecoder, WireFormatError
 from flexarm_control.timing import stamp_to_ns, stamp_to_seconds
 from flexarm_control.trajectories.goal import GOAL_STARTS, GoalFollower
+from flexarm_control.user_errors import describe_os_error
 from flexarm_msgs.msg import ControllerState
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -74,7 +76,8 @@ class JointControllerNode(LifecycleNode):
         except ValueError as exc:
             raise ParameterError(f'parameter {exc}') from None
         except OSError as exc:
-            raise ParameterError(f'parameter friction_compensation_file: {exc}') from None
+            raise ParameterError(f'parameter friction_compensation_file: '
+                                 f'{describe_os_error(exc, self._friction_file)}') from None
         self.uses_torque = bool(getattr(self.law, 'uses_coupling_torque', False))
         self.rejected = 0
         self.answered = 0
@@ -196,6 +199,7 @@ class JointControllerNode(LifecycleNode):
         self._limits = DataclassParameters(self, 'limits', LawLimits,
                                            on_change=self._set_limits)
         refuse_unknown(self, ['gains', 'limits'])
+        check_overrides(self)  # before the autostart configures and activates
         self.add_on_set_parameters_callback(refuse_changes(
             ['joint_name', 'controller_type', 'sample_time']))
 

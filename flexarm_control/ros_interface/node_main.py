@@ -19,17 +19,36 @@ A node may offer ``finished() -> bool``; the process exits once every node offer
 says so (the simulator at the end of its run, the recorder once it has every expected
 message). A node with ``close()`` has it called before it is destroyed (the recorder
 closes its bag).
+
+A user's mistake is one line and an exit code, never a traceback or a silent ignore
+(:func:`run_nodes`): a ``--params-file`` is checked before rcl parses it
+(:mod:`flexarm_control.params_file`: missing, unreadable, invalid YAML, not a parameter
+file, a list mixing types), other ROS arguments rcl refuses are said without rcl's
+source locations, and once a node is built every override the file (or ``-p``) gave it is
+checked against what the node declared (``parameters.check_overrides``: ``gains: 5.0`` where
+``gains`` is a group, ``sample_time: {x: 1}`` where it is one value). Exit code 2 for
+those (usage), the node's own code for its errors (1 for a bad bag).
 """
 
+import contextlib
 import os
+import re
 import signal
+import sys
+import tempfile
 import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from flexarm_control.ros_interface.parameters import ParameterError
+from flexarm_control.params_file import (
+    load_params_file, params_file_arguments, ParamsFileError)
+from flexarm_control.ros_interface.parameters import check_overrides, ParameterError
+from flexarm_control.user_errors import describe_os_error, UsageError
+
+USAGE_ERROR = 2
 
 EXECUTORS = ('events', 'single')
 
@@ -143,7 +162,79 @@ def spin_nodes(nodes, executor=None, timeout_sec=0.1, check_period=0.05, stop=No
             shutdown()
 
 
-def run_nodes(node_factories, name, args=None, errors=(), error_code=2):
+def _fatal(name, text):
+    """Log one FATAL line (newlines folded: one error, one line)."""
+    rclpy.logging.get_logger(name).fatal(' '.join(str(text).split()))
+
+
+def _rcl_message(exc):
+    """Return rcl's refusal of the arguments without its source locations."""
+    text = re.sub(r',? at (/\S+|\S+\.c):\d+', '', str(exc))
+    text = re.sub(r'^failed to initialize rcl: ', '', ' '.join(text.split()))
+    text = re.sub(r'^Failed to parse ROS arguments: ', '', text)
+    return f'invalid ROS arguments: {text}'
+
+
+@contextlib.contextmanager
+def _stderr_held():
+    """
+    Hold what C code writes to stderr meanwhile; yield a dict whose ``'text'`` it gets.
+
+    rcl logs "Failed to parse global arguments" itself before raising; holding it lets
+    the caller print one line instead of two, and put back anything else.
+    """
+    held = {'text': ''}
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):
+        yield held
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield held
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            held['text'] = tmp.read().decode('utf-8', errors='replace')
+
+
+def _init(args, own_handlers):
+    """``rclpy.init`` with rcl's refusal of the arguments as a :class:`UsageError`."""
+    with _stderr_held() as held:
+        try:
+            rclpy.init(args=args, signal_handler_options=(
+                SignalHandlerOptions.NO if own_handlers else None))
+            error = None
+        except _rclpy.RCLError as exc:
+            error = exc
+    lines = held['text'].splitlines(keepends=True)
+    if error is not None:
+        lines = [x for x in lines if 'Failed to parse global arguments' not in x]
+    if lines:
+        sys.stderr.write(''.join(lines))
+        sys.stderr.flush()
+    if error is not None:
+        raise UsageError(_rcl_message(error))
+
+
+def _from_file(text, files):
+    """Prefix a refusal with the params file that set the parameter it names, if any."""
+    match = re.match(r'parameters? ([\w./]+)', text)
+    if match is None:
+        return text
+    name = match.group(1)
+    for params in files:
+        names = params.names()
+        if name in names or any(n.startswith(name + '.') or name.startswith(n + '.')
+                                for n in names):
+            return f'{params.path}: {text}'
+    return text
+
+
+def run_nodes(node_factories, name, args=None, errors=(), error_code=USAGE_ERROR):
     """
     Init, build the nodes, spin them on one executor, always clean up; return the exit code.
 
@@ -154,22 +245,35 @@ def run_nodes(node_factories, name, args=None, errors=(), error_code=2):
     name : str
         Logger name for errors raised before the nodes exist.
     args : list of str, optional
-        Command-line arguments for ``rclpy.init``.
+        Command-line arguments for ``rclpy.init`` (default ``sys.argv``).
     errors : tuple of exception types
-        Besides :class:`ParameterError`, errors reported as one line with ``error_code``.
+        Besides :class:`ParameterError` and ``OSError``, errors reported as one line with
+        ``error_code``.
     error_code : int
         Exit code for a refused parameter or one of ``errors``.
 
     Returns
     -------
     int
-        0, or ``error_code`` after a logged, one-line error.
+        0; 2 after a refused params file or ROS argument; ``error_code`` after a refused
+        parameter or one of ``errors`` (each logged as one FATAL line).
 
     """
+    try:
+        files = [load_params_file(path)
+                 for path in params_file_arguments(sys.argv if args is None else args)]
+    except ParamsFileError as exc:
+        _fatal(name, exc)
+        return USAGE_ERROR
     stop = _STOP
     own_handlers = stop.install()
-    rclpy.init(args=args, signal_handler_options=(
-        SignalHandlerOptions.NO if own_handlers else None))
+    try:
+        _init(args, own_handlers)
+    except UsageError as exc:
+        _fatal(name, exc)
+        if own_handlers:
+            stop.ignore_further()
+        return USAGE_ERROR
     nodes = []
     code = 0
     try:
@@ -177,12 +281,17 @@ def run_nodes(node_factories, name, args=None, errors=(), error_code=2):
             if stop:
                 break
             nodes.append(factory())
+            check_overrides(nodes[-1])
         if nodes:
             spin_nodes(nodes, stop=stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterError,) + tuple(errors) as exc:
-        rclpy.logging.get_logger(name).fatal(str(exc))
+        text = describe_os_error(exc) if isinstance(exc, OSError) else str(exc)
+        _fatal(name, _from_file(text, files))
+        code = error_code
+    except OSError as exc:  # a path a parameter named: one line, not a traceback
+        _fatal(name, describe_os_error(exc))
         code = error_code
     finally:
         for node in reversed(nodes):
@@ -196,6 +305,6 @@ def run_nodes(node_factories, name, args=None, errors=(), error_code=2):
     return code
 
 
-def run_node(node_factory, name, args=None, errors=(), error_code=2):
+def run_node(node_factory, name, args=None, errors=(), error_code=USAGE_ERROR):
     """Run one node in this process (see :func:`run_nodes`)."""
     return run_nodes([node_factory], name, args, errors, error_code)

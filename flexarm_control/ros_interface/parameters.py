@@ -15,11 +15,58 @@ import math
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
     SetParametersResult)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
 
 
 class ParameterError(ValueError):
     """A parameter value refused at start-up, with the parameter's name in the message."""
+
+
+_WANTED = {ParameterType.PARAMETER_BOOL: 'true or false',
+           ParameterType.PARAMETER_INTEGER: 'an integer',
+           ParameterType.PARAMETER_DOUBLE: 'a number',
+           ParameterType.PARAMETER_STRING: 'a string',
+           ParameterType.PARAMETER_BYTE_ARRAY: 'a list of bytes',
+           ParameterType.PARAMETER_BOOL_ARRAY: 'a list of true/false',
+           ParameterType.PARAMETER_INTEGER_ARRAY: 'a list of integers',
+           ParameterType.PARAMETER_DOUBLE_ARRAY: 'a list of numbers',
+           ParameterType.PARAMETER_STRING_ARRAY: 'a list of strings'}
+_GOT = {ParameterType.PARAMETER_BOOL: 'a bool', ParameterType.PARAMETER_INTEGER: 'an integer',
+        ParameterType.PARAMETER_DOUBLE: 'a number', ParameterType.PARAMETER_STRING: 'a string',
+        ParameterType.PARAMETER_BYTE_ARRAY: 'bytes',
+        ParameterType.PARAMETER_BOOL_ARRAY: 'a list',
+        ParameterType.PARAMETER_INTEGER_ARRAY: 'a list',
+        ParameterType.PARAMETER_DOUBLE_ARRAY: 'a list',
+        ParameterType.PARAMETER_STRING_ARRAY: 'a list'}
+
+
+def _range_text(desc):
+    for ranges in (desc.floating_point_range, desc.integer_range):
+        if ranges:
+            return f'within [{ranges[0].from_value}, {ranges[0].to_value}]'
+    return 'valid'
+
+
+def refusal(node, name, default, desc, exc):
+    """
+    Return rclpy's refusal of a start-up value as a :class:`ParameterError` a user reads.
+
+    rclpy says "Trying to set parameter 'x' to '[1.0, 2.0]' of type 'DOUBLE_ARRAY',
+    expecting type 'DOUBLE': x" or "Invalid parameter value (-1.0) for parameter. Reason:
+    ..."; this says "parameter x must be a number (got a list: [1.0, 2.0])".
+    """
+    override = node._parameter_overrides.get(name)
+    value = override.value if override is not None else default
+    if isinstance(exc, InvalidParameterTypeException):
+        wanted = _WANTED.get(_type_value(Parameter.Type.from_parameter_value(default)),
+                             'another type')
+        got = _GOT.get(_type_value(override.type_), 'another type') if override else ''
+        return ParameterError(f'parameter {name} must be {wanted} (got {got}: {value!r})')
+    if isinstance(exc, InvalidParameterValueException):
+        return ParameterError(f'parameter {name} must be {_range_text(desc)} '
+                              f'(got {value!r})')
+    return ParameterError(f'parameter {name}: {exc}')
 
 
 _AS_DOUBLE = {ParameterType.PARAMETER_INTEGER: ParameterType.PARAMETER_DOUBLE,
@@ -101,6 +148,41 @@ def refuse_unknown(node, prefixes):
                                      f'(known under {prefix}.: {", ".join(known)})')
 
 
+def check_overrides(node):
+    """
+    Refuse a start-up override whose shape does not fit what ``node`` declared.
+
+    rclpy silently ignores an override nobody declared; two of those are a user's mistake
+    for sure, whatever the node: a value for a group of parameters (``gains: 5.0`` in a
+    params file where ``gains.*`` are declared: the node would run on its default gains)
+    and a map where one value belongs (``sample_time: {x: 1}``). Other undeclared
+    overrides stay allowed (a ``/**`` section shared by several nodes). The node executables
+    run it once a node is built (:func:`~flexarm_control.ros_interface.node_main.run_nodes`);
+    a node that acts at construction (an autostarting controller) runs it first itself.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter and what is wrong with it.
+
+    """
+    declared = list(node._parameters)
+    for name in sorted(node._parameter_overrides):
+        if name in node._parameters:
+            continue
+        members = [d for d in declared if d.startswith(name + '.')]
+        if members:
+            shown = ', '.join(m[len(name) + 1:] for m in members[:5])
+            more = ', ...' if len(members) > 5 else ''
+            value = node._parameter_overrides[name].value
+            raise ParameterError(
+                f'parameter {name} is a group ({shown}{more}): give it as a map of those, '
+                f'not {value!r}')
+        owner = next((d for d in declared if name.startswith(d + '.')), None)
+        if owner is not None:
+            raise ParameterError(f'parameter {owner} is one value, not a map (got {name})')
+
+
 def _default(f):
     if f.default is not MISSING:
         return f.default
@@ -178,11 +260,11 @@ class DataclassParameters:
         for name, f in self._fields.items():
             full = f'{prefix}.{name}'
             coerce_override(node, full, _to_ros(_default(f)))
+            desc = descriptor_for(f, read_only=read_only)
             try:
-                param = node.declare_parameter(
-                    full, _to_ros(_default(f)), descriptor_for(f, read_only=read_only))
+                param = node.declare_parameter(full, _to_ros(_default(f)), desc)
             except Exception as exc:  # rclpy's own range/type refusal
-                raise ParameterError(f'parameter {full}: {exc}') from None
+                raise refusal(node, full, _to_ros(_default(f)), desc, exc) from None
             values[name] = _from_ros(f, param.value)
         try:
             self.value = cls(**values)
@@ -239,7 +321,7 @@ def declare_checked(node, name, default, description, minimum=None, maximum=None
     try:
         value = node.declare_parameter(name, default, desc).value
     except Exception as exc:
-        raise ParameterError(f'parameter {name}: {exc}') from None
+        raise refusal(node, name, default, desc, exc) from None
     if choices and value not in choices:
         raise ParameterError(f"parameter {name} must be one of {', '.join(choices)} "
                              f'(got {value!r})')

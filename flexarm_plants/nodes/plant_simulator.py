@@ -57,6 +57,7 @@ from flexarm_control.ros_interface.wire_format import (
     decode_float64, decode_float64_multi_array, decode_joint_command, encode_clock,
     encode_named_values, JointStateEncoder, WireFormatError)
 from flexarm_control.timing import sample_stamp, sample_time_ns, stamp_to_ns
+from flexarm_control.user_errors import describe_os_error
 from flexarm_msgs.msg import CouplingTorque, JointCommand
 from flexarm_plants.command_input import CommandInput
 from flexarm_plants.plant_interface import get_plant, PLANTS
@@ -240,6 +241,8 @@ class PlantSimulatorNode(Node):
             initial = per_item('initial_position', initial, len(probe.joint_names), 0.0)
             self.plant = model_cls(self._params.value, self.sample_time,
                                    initial_position=tuple(initial))
+        except ParameterError:
+            raise
         except ValueError as exc:
             raise ParameterError(f'parameter {exc}') from None
         self.joint_names = list(self.plant.joint_names)
@@ -253,7 +256,8 @@ class PlantSimulatorNode(Node):
         try:
             self._schedule = ScheduleLog(schedule_file, self.joint_names)
         except OSError as exc:
-            raise ParameterError(f'parameter schedule_file: {exc}') from None
+            raise ParameterError(f'parameter schedule_file: '
+                                 f'{describe_os_error(exc, schedule_file)}') from None
 
         self.k = 0
         self.published = 0
