@@ -835,7 +835,12 @@ def _load_yaml(text, where):
     loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
     try:
         return yaml.load(text, Loader=loader)
-    except yaml.YAMLError as exc:
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        at = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        raise BagError(f'{where}: metadata is not valid YAML{at} '
+                       f'({one_line(exc.problem or exc.context, 120)})') from None
+    except (yaml.YAMLError, ValueError, RecursionError) as exc:
         raise BagError(f'{where}: metadata is not valid YAML ({one_line(exc, 120)})') from None
 
 
@@ -849,8 +854,45 @@ def _storage_of(path):
 
 
 def _corrupt(path, exc):
-    return BagError(f'cannot read bag {str(path)!r} (truncated or corrupt?): '
-                    f'{type(exc).__name__}: {one_line(exc, 200)}')
+    return BagError(f'cannot read bag {str(path)!r}: a storage file is truncated or corrupt '
+                    f'({one_line(exc, 200)})')
+
+
+# metadata.yaml fields this reader uses, and what rosbag2 writes in them
+_METADATA_FIELDS = (
+    ('version', int, 'an integer'),
+    ('storage_identifier', str, 'a string'),
+    ('relative_file_paths', list, 'a list of file names'),
+    ('ros_distro', str, 'a string'),
+    ('compression_format', str, 'a string'),
+    ('compression_mode', str, 'a string'),
+    ('message_count', int, 'an integer'),
+    ('topics_with_message_count', list, 'a list of topics'),
+)
+
+
+def check_metadata(metadata, where):
+    """
+    Raise :class:`BagError` saying which field of a bag's metadata has the wrong type.
+
+    rosbag2 refuses such a bag too (yaml-cpp's conversion fails); here the field, what it
+    should hold and what it holds are named instead of the exception the first use of it
+    would raise. Absent and null fields are left to the reader's defaults.
+    """
+    if not isinstance(metadata, dict):
+        raise BagError(f'{where}: rosbag2_bagfile_information must be a map of fields (got '
+                       f'{one_line(repr(metadata), 60)}); the bag\'s metadata is damaged')
+    for name, kind, what in _METADATA_FIELDS:
+        value = metadata.get(name)
+        if value is None:
+            continue
+        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+            raise BagError(f'{where}: {name} must be {what} (got {one_line(repr(value), 60)}); '
+                           'the bag\'s metadata is damaged')
+    for path in metadata.get('relative_file_paths') or []:
+        if not isinstance(path, str):
+            raise BagError(f'{where}: relative_file_paths must be a list of file names (got '
+                           f'{one_line(repr(path), 60)} in it); the bag\'s metadata is damaged')
 
 
 class BagSource:
@@ -974,11 +1016,17 @@ class BagSource:
         self._build_topics(metadata)
 
     def _read_metadata(self, meta_path):
-        info = _load_yaml(meta_path.read_text(encoding='utf-8'), meta_path)
+        try:
+            text = meta_path.read_bytes().decode('utf-8')
+        except UnicodeDecodeError as exc:
+            raise BagError(f'{meta_path} is not a text file (byte {exc.start} is not UTF-8): '
+                           'the bag\'s metadata is damaged') from None
+        info = _load_yaml(text, meta_path)
         if not isinstance(info, dict) or 'rosbag2_bagfile_information' not in info:
             raise BagError(f'{meta_path} is not rosbag2 metadata '
                            '(no rosbag2_bagfile_information)')
         metadata = info['rosbag2_bagfile_information']
+        check_metadata(metadata, meta_path)
         version = metadata.get('version')
         if isinstance(version, int) and version > 9:
             self.notices.append(f'rosbag2 metadata version {version} is newer than this '

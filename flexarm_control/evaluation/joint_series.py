@@ -460,6 +460,7 @@ class _SeriesBuilder:
         self.layout = None
         self.parts = []
         self.goal_rows = []
+        self.repeated_goals = 0
         self.fast_blocks = 0
         self.slow_blocks = 0
         self.slow_reason = None
@@ -546,9 +547,8 @@ class _SeriesBuilder:
                 for payload in block.payloads():
                     messages.append(decode(payload))
         except Exception as exc:  # rosbags raises SerdeError, struct.error, IndexError, ...
-            raise BagError(f'{block.topic}: a message cannot be decoded as {block.msgtype} '
-                           f'(truncated or corrupt?): {type(exc).__name__}: '
-                           f'{one_line(exc, 160)}') from None
+            raise BagError(f'{block.topic}: a message cannot be decoded as {block.msgtype}: '
+                           f'it is truncated or corrupt ({one_line(exc, 160)})') from None
         return messages
 
     def _slow(self, block):
@@ -574,6 +574,9 @@ class _SeriesBuilder:
         plan = self.plan
         for receive, message in zip(block.log_time.tolist(), self._messages(block)):
             names = tuple(str(n) for n in message.joint_names)
+            if len(set(names)) != len(names):
+                self.repeated_goals += 1  # refused, as joint_trajectory_controller does
+                continue
             stamp = message.header.stamp if plan.stamp else None
             stamp_ns = 0 if stamp is None else int(stamp.sec) * 1_000_000_000 + int(
                 stamp.nanosec)
@@ -594,8 +597,11 @@ class _SeriesBuilder:
         if self.preallocated is not None:
             self.parts = [self.preallocated.as_part()]
             self.preallocated = None
-        parts = self.parts
+        parts, repeated = _without_repeated_names(self.parts)
         self.parts = []
+        if not parts:
+            raise BagError(f'{self.topic}: every message ({repeated}) names a joint more than '
+                           'once')
         receive = parts[0].receive if len(parts) == 1 else np.concatenate(
             [p.receive for p in parts])
         stamp = None
@@ -610,6 +616,10 @@ class _SeriesBuilder:
         if position is None:
             raise BagError(f'{self.topic}: no message carries {plan.position} values')
         notices = []
+        if repeated:
+            notices.append(f'{self.topic}: {repeated} message{"s" if repeated > 1 else ""} '
+                           'naming a joint more than once skipped (as '
+                           'joint_trajectory_controller refuses them)')
         if self.slow_blocks:
             share = ('' if not self.fast_blocks else
                      f'{self.slow_blocks} of {self.slow_blocks + self.fast_blocks} blocks ')
@@ -644,7 +654,10 @@ class _SeriesBuilder:
                 vectors['velocity'].append(velocity)
                 vectors['effort'].append(effort)
         if not offsets:
-            raise BagError(f'{self.topic}: its {len(goals)} trajectories have no points')
+            repeated = (f' ({self.repeated_goals} more name a joint more than once)'
+                        if self.repeated_goals else '')
+            raise BagError(f'{self.topic}: its {len(goals)} trajectories have no '
+                           f'points{repeated}')
         part = _Part(np.array([g[0] for g in goals], dtype=np.int64), None, names_per_point,
                      vectors)
         names, values = _merge_parts(self.topic, [part])
@@ -661,7 +674,51 @@ class _SeriesBuilder:
             goals=Goals(stamps, receive, np.array(first, dtype=np.int64),
                         np.array(counts, dtype=np.int64), goals),
             decoder='deserialize', nbytes=self.nbytes)
+        if self.repeated_goals:
+            series.notices.append(
+                f'{self.topic}: {self.repeated_goals} trajector'
+                f'{"ies" if self.repeated_goals > 1 else "y"} naming a joint more than once '
+                'skipped (as joint_trajectory_controller refuses them)')
         return series
+
+
+def _repeats(names):
+    return len(set(names)) != len(names)
+
+
+def _without_repeated_names(parts):
+    """
+    Return the parts without the rows whose message names a joint more than once.
+
+    Returns
+    -------
+    (list of _Part, int)
+        The kept parts and the number of rows left out.
+
+    """
+    kept, left_out = [], 0
+    for part in parts:
+        if isinstance(part.names, tuple):  # one name list for every row of the part
+            if _repeats(part.names):
+                left_out += part.receive.size
+            else:
+                kept.append(part)
+            continue
+        rows = [i for i, names in enumerate(part.names) if not _repeats(names)]
+        if len(rows) == len(part.names):
+            kept.append(part)
+            continue
+        left_out += len(part.names) - len(rows)
+        if not rows:
+            continue
+        index = np.array(rows, dtype=np.int64)
+        kept.append(_Part(
+            part.receive[index], None if part.stamp is None else part.stamp[index],
+            [part.names[i] for i in rows],
+            {key: None if value is None else [value[i] for i in rows]
+             if isinstance(value, list) else value[index]
+             for key, value in part.values.items()}))
+    return kept, left_out
 
 
 def _reorder(series, order):

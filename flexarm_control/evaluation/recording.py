@@ -160,7 +160,7 @@ class _CommandBuilder:
                 messages = [decode(payload) for payload in block.payloads()]
             except Exception as exc:  # rosbags raises several kinds on bad bytes
                 raise BagError(f'{self.topic}: a message cannot be decoded as {block.msgtype}: '
-                               f'{type(exc).__name__}: {one_line(exc, 160)}') from None
+                               f'it is truncated or corrupt ({one_line(exc, 160)})') from None
             names = [str(m.joint_name) for m in messages]
             effort = np.array([float(m.effort) for m in messages])
             stamp = np.array([int(m.measurement_stamp.sec) * 1_000_000_000

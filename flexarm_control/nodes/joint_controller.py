@@ -54,7 +54,7 @@ from flexarm_control.ros_interface.torque_sources import (
     PAIRINGS, TORQUE_SOURCES, TorqueSource, WRENCH_AXES)
 from flexarm_control.ros_interface.wire_format import JointStateDecoder, WireFormatError
 from flexarm_control.timing import stamp_to_ns, stamp_to_seconds
-from flexarm_control.trajectories.goal import GOAL_STARTS, GoalFollower
+from flexarm_control.trajectories.goal import GOAL_STARTS, GoalFollower, repeated_names
 from flexarm_control.user_errors import describe_os_error
 from flexarm_msgs.msg import ControllerState
 from sensor_msgs.msg import JointState
@@ -80,6 +80,7 @@ class JointControllerNode(LifecycleNode):
                                  f'{describe_os_error(exc, self._friction_file)}') from None
         self.uses_torque = bool(getattr(self.law, 'uses_coupling_torque', False))
         self.rejected = 0
+        self._logged_once = set()  # kinds of refused input logged once, then only counted
         self.answered = 0
         self.saturated = 0
         self.faults_reported = 0
@@ -331,10 +332,18 @@ class JointControllerNode(LifecycleNode):
         self._configure_error = ''
 
     # -- inputs -------------------------------------------------------------------------
-    def _reject(self, why):
+    def _reject(self, why, once=None):
+        """Count refused input; log it (throttled), or only the first time ``once`` comes."""
         self.rejected += 1
-        self.get_logger().warning(f'rejected input ({why}); {self.rejected} so far',
-                                  throttle_duration_sec=1.0)
+        if once is None:
+            self.get_logger().warning(f'rejected input ({why}); {self.rejected} so far',
+                                      throttle_duration_sec=1.0)
+            return
+        if once in self._logged_once or len(self._logged_once) >= 100:
+            return
+        self._logged_once.add(once)
+        self.get_logger().warning(f'rejected input ({why}); {self.rejected} so far; such '
+                                  'input is counted from now on, not logged again')
 
     def _on_reference(self, msg):
         try:
@@ -345,6 +354,11 @@ class JointControllerNode(LifecycleNode):
                                                     msg.header.stamp.nanosec))
         except ValueError as exc:
             self.rejected += 1
+            names = tuple(msg.joint_names)
+            if repeated_names(names):  # logged once per name list, then counted
+                if names in self._logged_once or len(self._logged_once) >= 100:
+                    return
+                self._logged_once.add(names)
             self.get_logger().error(f'reference ignored: {exc}', throttle_duration_sec=1.0)
             return
         self.get_logger().info(f'reference: {len(msg.points)} points, {times[-1]:.3f} s',
@@ -364,9 +378,12 @@ class JointControllerNode(LifecycleNode):
         self._on_joint_state(msg)
 
     def _joint_index(self, names):
+        """Return this joint's index in ``names``, None if absent, -1 if named twice."""
         if self._index_cache[0] != names:
-            self._index_cache = (names, names.index(self.joint_name)
-                                 if self.joint_name in names else None)
+            index = names.index(self.joint_name) if self.joint_name in names else None
+            if repeated_names(names):
+                index = -1
+            self._index_cache = (names, index)
         return self._index_cache[1]
 
     def _on_joint_state(self, msg):
@@ -375,6 +392,10 @@ class JointControllerNode(LifecycleNode):
         idx = self._joint_index(msg.names)
         if idx is None:
             self._reject(f'{self.joint_name} not in the JointState')
+            return
+        if idx < 0:
+            self._reject(f'the JointState names {", ".join(repeated_names(msg.names))} more '
+                         'than once', once=('joint_state', tuple(msg.names)))
             return
         n = len(msg.names)
         if len(msg.position) != n or len(msg.velocity) not in (0, n) or \

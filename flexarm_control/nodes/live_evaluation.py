@@ -171,6 +171,9 @@ class LiveSession:
         return self.node.get_clock().now().nanoseconds
 
     def _on_trajectory(self, msg):
+        if len(set(msg.joint_names)) != len(msg.joint_names):
+            self.rejected += 1  # names a joint twice: refused as the offline evaluator does
+            return
         points = [(int(p.time_from_start.sec) * 1_000_000_000 + int(p.time_from_start.nanosec),
                    p.positions, p.velocities, p.effort, p.accelerations) for p in msg.points]
         stamp = stamp_to_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
@@ -181,6 +184,9 @@ class LiveSession:
         try:
             sample = decode_joint_state(data)
         except WireFormatError:
+            self.rejected += 1
+            return
+        if len(set(sample.names)) != len(sample.names):
             self.rejected += 1
             return
         values = getattr(sample, self.reference_field)
@@ -203,7 +209,7 @@ class LiveSession:
         stamp = stamp_to_ns(sample.sec, sample.nanosec)
         self._count_gaps(stamp)
         values = getattr(sample, self.measured_field)
-        if len(values) != len(sample.names):
+        if len(values) != len(sample.names) or len(set(sample.names)) != len(sample.names):
             self.rejected += 1
             return
         effort = sample.effort if self.use_effort and sample.effort else None
@@ -269,7 +275,8 @@ class LiveSession:
         stream = self.stream
         return (f'{stream.measurements} measurements, {stream.goals + stream.setpoints} '
                 f'reference messages, {stream.left_out} left out before the reference, '
-                f'{self.lost_estimate} lost (stamp gaps), {self.rejected} malformed')
+                f'{self.lost_estimate} lost (stamp gaps), {self.rejected} malformed or naming '
+                'a joint twice')
 
     def _finish(self, why):
         if self.done:

@@ -155,6 +155,9 @@ class TorqueSource:
             self._on_reject(f'torque message without {self.joint_name} or with ragged '
                             'arrays')
             return
+        if len(set(msg.names)) != len(msg.names):
+            self._on_reject('torque message naming a joint more than once')
+            return
         value = msg.values[msg.names.index(self.joint_name)] * self.factor
         self._store(stamp_to_ns(msg.sec, msg.nanosec), value)
 

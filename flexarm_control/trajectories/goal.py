@@ -156,6 +156,22 @@ class GoalTrajectory:
 GOAL_STARTS = ('measured', 'reference')
 
 
+def repeated_names(names):
+    """
+    Return the joint names ``names`` holds more than once (empty: each once).
+
+    A JointState or JointTrajectory naming a joint twice is refused everywhere (the
+    controller, the evaluator), as ros2_control's joint_trajectory_controller refuses such
+    a goal: which entry is meant cannot be known.
+    """
+    seen, twice = set(), []
+    for name in names:
+        if name in seen and name not in twice:
+            twice.append(name)
+        seen.add(name)
+    return twice
+
+
 class GoalFollower:
     """
     The reference one joint follows: its goals, one after the other, as the controller does.
@@ -210,6 +226,10 @@ class GoalFollower:
 
         """
         names = list(joint_names)
+        twice = repeated_names(names)
+        if twice:
+            # As joint_trajectory_controller: which of the two would be meant is unknown.
+            raise ValueError(f'the goal names {", ".join(twice)} more than once ({names})')
         if self.joint_name not in names:
             raise ValueError(f'the goal has no joint {self.joint_name} (it names {names})')
         c = names.index(self.joint_name)

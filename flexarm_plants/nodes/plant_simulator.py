@@ -59,14 +59,20 @@ from flexarm_control.ros_interface.wire_format import (
 from flexarm_control.timing import sample_stamp, sample_time_ns, stamp_to_ns
 from flexarm_control.user_errors import describe_os_error
 from flexarm_msgs.msg import CouplingTorque, JointCommand
-from flexarm_plants.command_input import CommandInput
+from flexarm_plants.command_input import CommandInput, NONE
 from flexarm_plants.plant_interface import get_plant, PLANTS
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Float64MultiArray
 
 COMMAND_INTERFACES = ('joint_command', 'float64_multi_array', 'float64')
-ACK_WAIT_S = 60.0  # how long the finished simulator waits for lagging subscribers' acks
+# How long the finished simulator waits for its subscribers' acknowledgements. A dead
+# subscriber never acknowledges, and DDS keeps it matched until its participant's lease
+# runs out (Fast DDS: 20 s), so the wait is bounded by what can still be owed to the living:
+ACK_WAIT_S = 60.0  # lockstep, no peer known dead: a lagging recorder gets its whole backlog
+# lockstep with a joint declared dead (its controller does not acknowledge), and real time
+# (keep-last 1: at most the newest sample is owed to anyone): the living have this long.
+DEAD_PEER_ACK_WAIT_S = 0.5
 LATENCY_RING = 4096  # samples whose publish time is kept for latency measurement
 
 
@@ -128,6 +134,81 @@ def read_schedule(path):
     if data.size == 0:
         data = np.empty((0, len(header)))
     return names, data[:, 1::2].astype(np.int64), data[:, 2::2]
+
+
+class DriveWatchdogLog:
+    """
+    Real time: a notice when the drive watchdog starts zeroing a joint, one when it stops.
+
+    Each joint's notices come at most once per ``min_interval`` seconds. ROS-free:
+    :meth:`update` takes what each sample applied and returns the lines to log. A change
+    that comes within ``min_interval`` of the joint's last notice is held, and said (with
+    the number of stretches in between) once the interval has passed, so the last
+    notice always tells the joint's current state. A joint that never had a command is not
+    reported (nothing started yet; the diagnostics say "waiting").
+    """
+
+    def __init__(self, joint_names, timeout_samples, min_interval=1.0, clock=time.monotonic):
+        self.joint_names = list(joint_names)
+        self.timeout_samples = int(timeout_samples)
+        self.min_interval = float(min_interval)
+        self._clock = clock
+        n = len(self.joint_names)
+        self.zeroed = [False] * n  # what the last sample applied
+        self._reported = [False] * n  # what the last notice said
+        self._last_notice = [-math.inf] * n
+        self._changes = [0] * n  # state changes since the last notice
+        self._zeroed_from = [0] * n  # first zeroed sample of the current stretch
+        self._zeroed_samples = [0] * n  # samples zeroed since the last "return" notice
+
+    def update(self, k, zeroed, commanded):
+        """
+        Take sample ``k``'s state; return the notices (str) to log now.
+
+        Parameters
+        ----------
+        k : int
+            The sample just applied.
+        zeroed : sequence of bool
+            Per joint, whether the watchdog applied zero effort for ``k``.
+        commanded : sequence of bool
+            Per joint, whether a command ever arrived.
+
+        """
+        notices = []
+        now = None
+        for j, (z, c) in enumerate(zip(zeroed, commanded)):
+            z = bool(z) and bool(c)
+            if z != self.zeroed[j]:
+                self.zeroed[j] = z
+                self._changes[j] += 1
+                if z:
+                    self._zeroed_from[j] = k
+            if z:
+                self._zeroed_samples[j] += 1
+            if z == self._reported[j]:
+                continue
+            now = self._clock() if now is None else now
+            if now - self._last_notice[j] < self.min_interval:
+                continue
+            notices.append(self._notice(j, k))
+            self._reported[j] = z
+            self._last_notice[j] = now
+            self._changes[j] = 0
+        return notices
+
+    def _notice(self, j, k):
+        joint = self.joint_names[j]
+        between = (self._changes[j] - 1) // 2  # stretches begun and ended meanwhile
+        also = f' (and {between} shorter stretch{"es" if between > 1 else ""} since the last ' \
+            'notice)' if between > 0 else ''
+        if self.zeroed[j]:
+            return (f'{joint}: no command within {self.timeout_samples} samples at sample '
+                    f'{self._zeroed_from[j]}: the drive watchdog applies zero effort until '
+                    f'commands return{also}')
+        zeroed, self._zeroed_samples[j] = self._zeroed_samples[j], 0
+        return (f'{joint}: commands again at sample {k}; the drive watchdog had applied zero '
+                f'effort for {zeroed} samples{also}')
 
 
 class PlantSimulatorNode(Node):
@@ -253,6 +334,7 @@ class PlantSimulatorNode(Node):
         realtime = self.mode == 'realtime'
         self.input = CommandInput(self.joint_names, delay, exact=not realtime,
                                   timeout_samples=timeout_samples, dead_after=dead_after)
+        self._watchdog_log = DriveWatchdogLog(self.joint_names, timeout_samples)
         try:
             self._schedule = ScheduleLog(schedule_file, self.joint_names)
         except OSError as exc:
@@ -510,6 +592,7 @@ class PlantSimulatorNode(Node):
                 efforts, answered = self.input.select(k)
             self._schedule.add(k, answered, efforts)
             self.plant.step(efforts)
+            self._log_watchdog(k, answered)
             k += 1
             self.k = k
             if self.total_samples is not None and k >= self.total_samples:
@@ -518,6 +601,14 @@ class PlantSimulatorNode(Node):
             self._publish_sample()
             if k % 1000 == 0:
                 self.get_logger().info(f'progress: sample {k}/{self.total_samples or "-"}')
+
+    def _log_watchdog(self, k, answered):
+        """Real time: WARN when the drive watchdog starts or stops zeroing a joint."""
+        if k < self.input.delay:
+            return  # nothing can answer these samples yet
+        for notice in self._watchdog_log.update(
+                k, answered == NONE, [n != NONE for n in self.input.newest]):
+            self.get_logger().warning(notice)
 
     def _finish(self):
         self.done = True
@@ -611,19 +702,42 @@ class PlantSimulatorNode(Node):
         """Return, per joint, the samples it went without its command (lockstep)."""
         return self.input.missed
 
+    def ack_wait(self):
+        """
+        Return how long, once done, to wait for every subscriber's acknowledgements, and why.
+
+        A dead subscriber never acknowledges (DDS keeps it matched until its participant's
+        lease expires, 20 s), so the wait is what the living may still be owed: in lockstep
+        with no peer known dead, every sample to a lagging recorder (:data:`ACK_WAIT_S`);
+        with a joint declared dead (its controller is gone), or in real time (keep-last 1:
+        at most the newest sample is owed), :data:`DEAD_PEER_ACK_WAIT_S`.
+        """
+        if self.mode == 'realtime':
+            gone = [j for j, z in zip(self.joint_names, self._watchdog_log.zeroed) if z]
+            why = 'real time keeps only the newest sample'
+            if gone:
+                why += f'; commands of {", ".join(gone)} stopped'
+            return DEAD_PEER_ACK_WAIT_S, why
+        dead = [j for j, a in zip(self.joint_names, self.input.alive) if not a]
+        if dead:
+            return DEAD_PEER_ACK_WAIT_S, f'controller of {", ".join(dead)} dead'
+        return ACK_WAIT_S, 'every peer alive'
+
     def finished(self):
-        """Return True once done and every subscriber has the samples (or 60 s passed)."""
+        """Return True once done and every subscriber has the samples (or :meth:`ack_wait`)."""
         if not (self.done and self.exit_when_done):
             return False
         if not self._finished:
             acked = all(pub.wait_for_all_acked(Duration(nanoseconds=0))
                         for pub in (self._js_pub, self._true_pub, self._coupling_pub)
                         if pub is not None)
-            if not acked and time.monotonic() - self._done_at < ACK_WAIT_S:
+            limit, why = self.ack_wait()
+            if not acked and time.monotonic() - self._done_at < limit:
                 return False
             if not acked:
-                self.get_logger().warning(f'not every sample was acknowledged within '
-                                          f'{ACK_WAIT_S:.0f} s')
+                self.get_logger().warning(
+                    f'not every sample was acknowledged within {limit:g} s of the end '
+                    f'({why}); exiting')
             self._finished = True
         return True
 
