@@ -57,6 +57,35 @@ def _save_result(result, path):
     print(f'metrics written to {path}')
 
 
+def _one_line(exc):
+    """Return an error as the text a user reads (a path error says what is wrong)."""
+    from flexarm_control.user_errors import describe_os_error
+    return describe_os_error(exc) if isinstance(exc, OSError) else str(exc)
+
+
+def _prepare_outputs(folder, files=()):
+    """
+    Create the output ``folder`` and check the output ``files`` can be written, before work.
+
+    ``files``: ``(option, path)`` pairs (a None path is skipped).
+
+    Returns 0, or 2 after a one-line error (a regular file where the folder goes, a file on
+    the way, no permission, a missing folder for a file).
+    """
+    from flexarm_control.user_errors import (
+        check_output_file, make_output_folder, UsageError)
+    try:
+        if folder is not None:
+            make_output_folder(folder)
+        for option, path in files:
+            if path:
+                check_output_file(path, option)
+    except UsageError as exc:
+        print(f'flexarm: {exc}', file=sys.stderr)
+        return 2
+    return 0
+
+
 def cmd_run(args):
     from flexarm_control.evaluation.errors import BagError
     from flexarm_control.evaluation.recording import read_recording
@@ -73,7 +102,9 @@ def cmd_run(args):
     study = study_module(experiment.study)
     stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     output = args.output or os.path.join('results', f'{experiment.name}-{stamp}')
-    os.makedirs(output, exist_ok=True)
+    code = _prepare_outputs(output, [('--json', args.json)])
+    if code:
+        return code
     t0 = time.monotonic()
     try:
         if args.plain:
@@ -91,8 +122,8 @@ def cmd_run(args):
             print(f'bag: {bag}')
             recording = read_recording(bag)
         result = study.evaluate(experiment, recording)
-    except (RunError, BagError, ValueError) as exc:
-        print(f'flexarm: {exc}', file=sys.stderr)
+    except (RunError, BagError, ValueError, OSError) as exc:
+        print(f'flexarm: {_one_line(exc)}', file=sys.stderr)
         return 1
     print(f'{recording.samples} samples in {time.monotonic() - t0:.1f} s wall')
     write_reports = getattr(study, 'write_reports', None)
@@ -111,13 +142,15 @@ def cmd_study(args):
     study = study_module(args.study)
     stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     output = args.output or os.path.join('results', f'study-{args.study}-{stamp}')
-    os.makedirs(output, exist_ok=True)
+    code = _prepare_outputs(output)
+    if code:
+        return code
     t0 = time.monotonic()
     try:
         run_study(study, output, through_ros=not args.plain, domain_id=args.domain_id,
                   progress=print, layout=args.layout, jobs=args.jobs)
     except (RunError, ValueError, OSError) as exc:
-        print(f'flexarm: {exc}', file=sys.stderr)
+        print(f'flexarm: {_one_line(exc)}', file=sys.stderr)
         return 1
     print(f'study {args.study}: {time.monotonic() - t0:.1f} s wall; results in {output}')
     return 0
@@ -176,6 +209,9 @@ def cmd_trajectory(args):
     except ValueError as exc:
         print(f'flexarm: {exc}', file=sys.stderr)
         return 2
+    code = _prepare_outputs(None, [('--output', args.output)])
+    if code:
+        return code
     ts = float(resolved_parameters(experiment)[SIMULATOR_NODE]['sample_time'])
     trajectory = reference_trajectory(experiment, ts)
     write_trajectory_csv(trajectory, args.output)
@@ -220,7 +256,7 @@ def cmd_replay(args):
     try:
         return replay_command(args)
     except (BagError, ValueError, OSError) as exc:
-        print(f'flexarm: {exc}', file=sys.stderr)
+        print(f'flexarm: {_one_line(exc)}', file=sys.stderr)
         return 1
 
 

@@ -29,6 +29,11 @@ class UsageError(ValueError):
     """A user's mistake in an argument, a parameter or a file named by one (exit code 2)."""
 
 
+def _as_given(path, given):
+    """Return ``path`` relative or absolute as the user wrote ``given``."""
+    return os.path.abspath(path) if os.path.isabs(os.fspath(given)) else os.path.relpath(path)
+
+
 def _file_on_the_way(path):
     """Return the first ancestor of ``path`` that exists and is not a folder, or None."""
     parts = os.path.normpath(os.path.abspath(path)).split(os.sep)
@@ -72,12 +77,12 @@ def describe_path_problem(path, error):
     if error == errno.ENOTDIR:
         blocker = _file_on_the_way(path)
         if blocker is not None:
-            return f'{path}: {os.path.relpath(blocker)} is a file, not a folder'
+            return f'{path}: {_as_given(blocker, path)} is a file, not a folder'
         return f'{path}: is not a folder'
     if error == errno.ENOENT:
         missing = _missing_ancestor(path)
         if missing is not None and os.path.abspath(missing) != os.path.abspath(path):
-            return f'{path}: folder {os.path.relpath(missing)} does not exist'
+            return f'{path}: folder {_as_given(missing, path)} does not exist'
         return f'{path}: does not exist'
     if error in (errno.EACCES, errno.EPERM):
         return f'{path}: permission denied'
@@ -123,13 +128,13 @@ def check_output_folder(path, what='output folder'):
         raise UsageError(f'{what} {path}: is a file, not a folder')
     blocker = _file_on_the_way(path)
     if blocker is not None:
-        raise UsageError(f'{what} {path}: {os.path.relpath(blocker)} is a file, not a folder')
+        raise UsageError(f'{what} {path}: {_as_given(blocker, path)} is a file, not a folder')
     parent = os.path.dirname(os.path.abspath(path))
     while not os.path.isdir(parent):
         parent = os.path.dirname(parent)
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UsageError(f'{what} {path}: permission denied (cannot create it in '
-                         f'{os.path.relpath(parent)})')
+                         f'{_as_given(parent, path)})')
 
 
 def make_output_folder(path, what='output folder'):
@@ -139,3 +144,27 @@ def make_output_folder(path, what='output folder'):
         os.makedirs(path, exist_ok=True)
     except OSError as exc:
         raise UsageError(f'{what} {describe_os_error(exc, path)}') from None
+
+
+def check_output_file(path, what='output file'):
+    """
+    Raise :class:`UsageError` if the file ``path`` cannot be written (before the work).
+
+    Its folder must exist (as for any file a shell redirection writes), ``path`` must not
+    be a folder, and an existing file must be writable.
+    """
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise UsageError(f'{what} {path}: is a folder, not a file')
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        blocker = _file_on_the_way(path)
+        if blocker is not None:
+            raise UsageError(f'{what} {path}: {_as_given(blocker, path)} is a file, not a '
+                             'folder')
+        raise UsageError(f'{what} {path}: folder {_as_given(parent, path)} does not exist')
+    if os.path.exists(path) and not os.access(path, os.W_OK):
+        raise UsageError(f'{what} {path}: permission denied (not writable)')
+    if not os.path.exists(path) and not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f'{what} {path}: permission denied (cannot create it in '
+                         f'{_as_given(parent, path)})')
