@@ -57,8 +57,7 @@ class ParamsFile:
 
 
 class _NoAliasLoader(yaml.SafeLoader):
-    """The safe loader, refusing anchors and aliases as rcl does ("Will not support
-    aliasing")."""
+    """The safe loader, refusing anchors and aliases as rcl does (it will not alias)."""
 
     def compose_node(self, parent, index):
         event = self.peek_event()

@@ -1,6 +1,8 @@
 """
-Property-based bad-input tests (hypothesis): the CDR decoders, the params-file loader and
-the bag readers take any bytes and either decode or refuse with their own one-line error.
+Property-based bad-input tests (hypothesis) of the decoders, params files and bag readers.
+
+The CDR decoders, the params-file loader and the bag readers take any bytes and either
+decode or refuse with their own one-line error.
 
 Deterministic: ``derandomize=True`` (the examples follow from the test, not from a seed
 or a database), bounded ``max_examples``, ``deadline=None`` (no flakiness under load).
@@ -199,8 +201,8 @@ def test_loader_is_at_least_as_strict_as_rcl(document, flow):
 
 
 def test_scalars_are_typed_as_rcl_types_them():
-    assert [scalar_value(t, False) for t in ('yes', 'Off', 'y', '1', '010', '0x1f', '09',
-                                              '1e3', '.inf', '1_000', '~', 'null')] == \
+    texts = ('yes', 'Off', 'y', '1', '010', '0x1f', '09', '1e3', '.inf', '1_000', '~', 'null')
+    assert [scalar_value(t, False) for t in texts] == \
         [True, False, True, 1, 8, 31, 9.0, 1000.0, math.inf, '1_000', '~', 'null']
     assert scalar_value('1', True) == '1' and scalar_value('1e999', False) == '1e999'
 

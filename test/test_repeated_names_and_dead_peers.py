@@ -1,4 +1,6 @@
 """
+Repeated joint names, dead peers at the end of a run, the real-time drive watchdog.
+
 A joint named twice is refused everywhere; a dead peer does not hold up the finished run;
 the real-time drive watchdog says when it starts and stops zeroing a joint.
 """
