@@ -445,13 +445,15 @@ def table(results):
                      f"samples ({r['dead_joint_nonzero_after_death']} non-zero); throughput "
                      f"after/before {r['throughput_after_over_before']:.2f} "
                      f"({r['steps_per_s_before']:.0f} -> {r['steps_per_s_after']:.0f} "
-                     'steps/s)'))
+                     f"steps/s); every process ended {r['end_after_done_s']:.1f} s after "
+                     "the simulator's done:"))
     r = results.get('kill-realtime')
     if r:
         rows.append(('controller SIGKILLed, real time',
                      f"joint1 RMS {r['joint1_rms_change'] * 100:+.1f} % vs a healthy real-time "
                      f"run; dead joint at zero effort ({r['dead_joint_nonzero_after_death']} "
-                     'non-zero samples after its last command)'))
+                     'non-zero samples after its last command); every process ended '
+                     f"{r['end_after_done_s']:.1f} s after the simulator's done:"))
     r = results.get('malformed')
     if r:
         rows.append((f"{r['messages_per_topic']} malformed messages per input topic",
@@ -469,7 +471,9 @@ def table(results):
     if r and 'readable_fraction' in r:
         rows.append((f"recorder SIGKILLed at sample {r['samples_published_before_kill']} "
                      "(real time)",
-                     f"{r['readable_fraction'] * 100:.1f} % of the samples readable"))
+                     f"{r['readable_fraction'] * 100:.1f} % of the samples readable; every "
+                     f"process ended {r['end_after_done_s']:.1f} s after the simulator's "
+                     'done:'))
     r = results.get('sigterm-run')
     if r:
         rows.append(('SIGTERM to flexarm run', f"exit {r['exit_code']}, "

@@ -301,7 +301,7 @@ def test_magic_only_mcap_and_json_into_a_missing_folder(setpoint_bag, tmp_path, 
     bag, _ = setpoint_bag
     target = tmp_path / 'missing' / 'm.json'
     assert main(['evaluate', str(bag), '--reference', '/position_setpoints', '--measured',
-                 '/joint_states', '--json', str(target)]) == 1
+                 '/joint_states', '--json', str(target)]) == 2  # usage: an output path
     error = capsys.readouterr().err.strip()
     assert '--json' in error and 'does not exist' in error and 'internal error' not in error
 

@@ -177,6 +177,12 @@ CLI_CASES = {
     'trajectory --output a folder': (
         lambda d, bag: ['trajectory', EXPERIMENT, '--output', str(d)], 2,
         ['--output', 'is a folder, not a file'], []),
+    'evaluate --output under a regular file': (
+        lambda d, bag: ['evaluate', str(bag), '--output', str(d / 'afile' / 'x')] + EVALUATE,
+        2, ['--output', 'afile is a file, not a folder'], ['Not a directory']),
+    'evaluate --json a folder': (
+        lambda d, bag: ['evaluate', str(bag), '--json', str(d)] + EVALUATE, 2,
+        ['--json', 'is a folder, not a file'], ['IsADirectoryError']),
     'evaluate a binary metadata.yaml': (
         lambda d, bag: ['evaluate', str(_damaged(bag, d, b'\x00\xff\xfe' * 9))] + EVALUATE,
         1, ['metadata.yaml is not a text file', 'damaged'], ['UnicodeDecodeError', 'codec']),

@@ -99,14 +99,16 @@ def _guarded(function, args):
     """Run a command; every failure becomes one line on stderr and a non-zero exit."""
     from flexarm_control.evaluation.errors import BagError
     from flexarm_control.evaluation.options import UsageError
+    from flexarm_control.user_errors import UsageError as PathUsageError
     try:
         return function(args)
-    except UsageError as exc:
+    except (UsageError, PathUsageError) as exc:  # options, or an output path (exit 2)
         return _fail(exc, 2)
     except (BagError, ValueError) as exc:
         return _fail(exc)
     except OSError as exc:  # an output file that cannot be written, a full disk
-        return _fail(f'{exc.strerror or exc}: {exc.filename or ""}'.rstrip(': '))
+        from flexarm_control.user_errors import describe_os_error
+        return _fail(describe_os_error(exc))
     except KeyboardInterrupt:
         return _fail('interrupted', 130)
     except Exception as exc:  # never a traceback for the user; FLEXARM_DEBUG shows it

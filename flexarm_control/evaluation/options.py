@@ -288,10 +288,12 @@ def check_output_paths(output):
         Naming the option and the missing folder.
 
     """
+    from flexarm_control.user_errors import check_output_file, check_output_folder
     for option in OUTPUT_OPTIONS:
         path = output.get(option.name)
-        if not path or option.name in ('output_dir', 'label'):
+        if not path or option.name == 'label':
             continue
-        folder = os.path.dirname(os.path.abspath(os.fspath(path)))
-        if not os.path.isdir(folder):
-            raise ValueError(f'{option.flag} {path}: folder {folder} does not exist')
+        if option.name == 'output_dir':
+            check_output_folder(path, option.flag)  # a file there, a file on the way
+            continue
+        check_output_file(path, option.flag)
