@@ -142,7 +142,7 @@ def test_a_named_output_that_exists_is_refused_naming_the_flag(tmp_path, capsys)
     assert cli.main(argv + ['--overwrite']) == 0
     (tmp_path / 'file').write_text('x')
     assert cli.main(argv[:-1] + [str(tmp_path / 'file')]) == 2
-    assert 'not a folder' in capsys.readouterr().err
+    assert 'is a file, not a folder' in capsys.readouterr().err
 
 
 def test_output_folder_names_the_knob_of_the_interface_in_use(tmp_path):

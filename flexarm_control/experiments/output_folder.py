@@ -71,8 +71,6 @@ def output_folder(named, stem, knob='--output', overwrite_knob='--overwrite', ov
             path = f'{base}-{n}'
         _make(path, knob)
         return path
-    if os.path.lexists(named) and not os.path.isdir(named):
-        raise OutputFolderError(f'{named} exists and is not a folder; choose another {knob}')
     if os.path.isdir(named) and os.listdir(named) and not (overwrite or resume):
         raise OutputFolderError(f'{named} exists already; choose another {knob}, or add '
                                 f'{overwrite_knob} to replace what it holds')
@@ -81,8 +79,10 @@ def output_folder(named, stem, knob='--output', overwrite_knob='--overwrite', ov
 
 
 def _make(path, knob):
+    # The one place that says what is wrong with a path (a file where the folder goes, a
+    # file on the way, no permission): flexarm_control.user_errors.
+    from flexarm_control.user_errors import make_output_folder, UsageError
     try:
-        os.makedirs(path, exist_ok=True)
-    except OSError as exc:
-        raise OutputFolderError(f'cannot create the output folder {path} '
-                                f'({exc.strerror or exc}); choose another {knob}') from None
+        make_output_folder(path)
+    except UsageError as exc:
+        raise OutputFolderError(f'{exc}; choose another {knob}') from None
