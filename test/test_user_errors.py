@@ -73,6 +73,11 @@ NODE_CASES = {
         SIMULATOR, ['-p', 'initial_position:=[1.0, 2.0, 3.0]'], {}, 2,
         ['parameter initial_position must have 2 values (got 3)']),
 }
+NODE_CASES['params file invalid YAML, node container'] = (
+    'flexarm_control.nodes.node_container', ['--params-file', '{d}/bad.yaml'],
+    {'bad.yaml': 'a: [1, 2\n b: }\n'}, 2, ['bad.yaml: invalid YAML at line 2'])
+NODE_CASES['malformed -p, node container'] = (
+    'flexarm_control.nodes.node_container', ['-p', 'foo'], {}, 2, ['invalid ROS arguments'])
 if not ROOT:
     NODE_CASES['params file unreadable'] = (
         CONTROLLER, ['--params-file', '{d}/secret.yaml'],
@@ -100,7 +105,9 @@ def _run_node_case(case_id, root):
         (folder / 'locked').chmod(0o555)
     env = dict(os.environ, ROS_DOMAIN_ID=str(unique_domain_id()),
                RCUTILS_LOGGING_BUFFERED_STREAM='0')
-    argv = [sys.executable, '-m', module, '--ros-args'] + [a.format(d=folder) for a in args]
+    nodes = ['sim=plant_simulator'] if module.endswith('node_container') else []
+    argv = [sys.executable, '-m', module] + nodes + ['--ros-args'] + [
+        a.format(d=folder) for a in args]
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env)
     return proc.returncode, proc.stdout + proc.stderr
 

@@ -24,7 +24,7 @@ import sys
 
 from rclpy.utilities import remove_ros_args
 
-from flexarm_control.ros_interface.node_main import run_nodes
+from flexarm_control.ros_interface.node_main import check_ros_arguments, run_nodes
 
 # executable name -> (module, node class)
 NODE_KINDS = {
@@ -54,6 +54,9 @@ def _factory(name, kind):
 
 def main(args=None):
     """Run the nodes named on the command line in this process until they finish."""
+    code = check_ros_arguments(sys.argv if args is None else args, 'node_container')
+    if code:
+        return code
     argv = remove_ros_args(sys.argv if args is None else args)[1:]
     parser = argparse.ArgumentParser(prog='node_container', description=__doc__.split('\n')[1])
     parser.add_argument('nodes', nargs='+', type=node_spec, metavar='NAME=KIND')

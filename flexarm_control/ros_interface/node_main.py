@@ -42,6 +42,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
 from flexarm_control.params_file import (
     load_params_file, params_file_arguments, ParamsFileError)
@@ -232,6 +233,35 @@ def _from_file(text, files):
                                 for n in names):
             return f'{params.path}: {text}'
     return text
+
+
+def check_ros_arguments(argv, name):
+    """
+    Check the ROS arguments of ``argv`` as rcl will; return 0, or 2 after one FATAL line.
+
+    For a process that reads its own arguments before :func:`run_nodes` does (the node
+    container strips the ROS arguments first, which makes rcl parse the params files).
+    """
+    try:
+        for path in params_file_arguments(argv):
+            load_params_file(path)
+        with _stderr_held() as held:
+            try:
+                remove_ros_args(argv)
+                error = None
+            except _rclpy.RCLError as exc:
+                error = exc
+    except ParamsFileError as exc:
+        _fatal(name, exc)
+        return USAGE_ERROR
+    lines = [x for x in held['text'].splitlines(keepends=True)
+             if error is None or 'Failed to parse' not in x]
+    if lines:
+        sys.stderr.write(''.join(lines))
+    if error is not None:
+        _fatal(name, _rcl_message(error))
+        return USAGE_ERROR
+    return 0
 
 
 def run_nodes(node_factories, name, args=None, errors=(), error_code=USAGE_ERROR):
