@@ -141,15 +141,9 @@ def cmd_study(args):
     from flexarm_control.experiments import study_module
     from flexarm_control.experiments.ros_run import RunError
     from flexarm_control.experiments.study import run_study
-    from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
-    from flexarm_control.cluster import ClusterError, parse_cluster
     study = study_module(args.study)
-    try:
-        parse_cluster(args.cluster)
-        output = output_folder(args.output, f'study-{args.study}', overwrite=args.overwrite,
-                               resume=args.resume)
-    except (OutputFolderError, ClusterError) as exc:
-        print(f'flexarm: {exc}', file=sys.stderr)
+    output = _cluster_output(args, f'study-{args.study}')
+    if output is None:
         return 2
     t0 = time.monotonic()
     try:
@@ -166,16 +160,23 @@ def cmd_study(args):
     return 1 if result.failures else 0
 
 
-def cmd_sweep(args):
+def _cluster_output(args, stem):
+    """Check ``--cluster`` and return the output folder (None after a one-line error)."""
     from flexarm_control.cluster import ClusterError, parse_cluster
-    from flexarm_control.experiments import sensitivity
     from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
     try:
         parse_cluster(args.cluster)
-        output = output_folder(args.output, f'sweep-{args.sweep}', overwrite=args.overwrite,
-                               resume=args.resume)
+        return output_folder(args.output, stem, overwrite=args.overwrite,
+                             resume=getattr(args, 'resume', False))
     except (OutputFolderError, ClusterError) as exc:
         print(f'flexarm: {exc}', file=sys.stderr)
+        return None
+
+
+def cmd_sweep(args):
+    from flexarm_control.experiments import sensitivity
+    output = _cluster_output(args, f'sweep-{args.sweep}')
+    if output is None:
         return 2
     t0 = time.monotonic()
     result = sensitivity.run_sweep(output, cluster=args.cluster, progress=_progress(args),
@@ -246,20 +247,15 @@ def cmd_tune(args):
 
 
 def cmd_tune_optuna(args):
-    from flexarm_control.cluster import ClusterError, parse_cluster
     from flexarm_control.experiments import gain_search
-    from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
     objectives = [o.strip() for o in args.objectives.split(',') if o.strip()]
     bad = [o for o in objectives if o not in gain_search.OBJECTIVES]
     if args.study != 'flywheel' or bad or not 1 <= len(objectives) <= 2 or not args.laws:
         print('flexarm: --search optuna: tune flywheel --laws LAW.. with --objectives one or '
               f'two of {",".join(gain_search.OBJECTIVES)}', file=sys.stderr)
         return 2
-    try:
-        parse_cluster(args.cluster)
-        output = output_folder(args.output, 'gain-search', overwrite=args.overwrite)
-    except (OutputFolderError, ClusterError) as exc:
-        print(f'flexarm: {exc}', file=sys.stderr)
+    output = _cluster_output(args, 'gain-search')
+    if output is None:
         return 2
     t0 = time.monotonic()
     from flexarm_control.cluster import open_client

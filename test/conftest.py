@@ -24,6 +24,16 @@ def unique_domain_id():
     return _reservations.enter_context(reserved_domain_id())
 
 
+@pytest.fixture
+def context():
+    """An rclpy context of its own, on a reserved domain, shut down at the end."""
+    import rclpy
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=unique_domain_id())
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
 @pytest.fixture(autouse=True)
 def _release_domain_ids():
     yield

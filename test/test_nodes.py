@@ -20,14 +20,6 @@ from flexarm_plants.nodes.plant_simulator import PlantSimulatorNode
 from sensor_msgs.msg import JointState
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=unique_domain_id())
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def test_negative_gain_refused_at_startup(context):
     with pytest.raises(ParameterError, match='gains.position_kp'):
         JointControllerNode(context=context, parameter_overrides=[

@@ -15,7 +15,6 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from conftest import unique_domain_id
 from flexarm_control.cli import main
 from flexarm_control.nodes.joint_controller import JointControllerNode
 from flexarm_control.ros_interface import qos
@@ -25,14 +24,6 @@ from flexarm_plants.nodes import plant_simulator
 from flexarm_plants.nodes.plant_simulator import DriveWatchdogLog, PlantSimulatorNode
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-
-
-@pytest.fixture
-def context():
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=unique_domain_id())
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def _spin_until(executor, predicate, timeout=10.0):

@@ -11,7 +11,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 import bag_fixtures as bf
-from conftest import unique_domain_id
 from flexarm_control import cli
 from flexarm_control.evaluation.bag_source import open_bag
 from flexarm_control.evaluation.errors import BagError
@@ -250,14 +249,6 @@ def test_causal_chattering_differs_from_zero_phase_by_a_bounded_amount(law_bags)
 
 
 # -- through ROS ------------------------------------------------------------------------------
-
-@pytest.fixture
-def context():
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=unique_domain_id())
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
 
 def _spin_until(executor, done, timeout):
     deadline = time.monotonic() + timeout

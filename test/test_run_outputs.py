@@ -45,14 +45,6 @@ EXPERIMENT = 'flywheel-pid-circle-coupled'
 LOCKSTEP_ATOL = 1e-9
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=unique_domain_id())
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def test_recorder_is_ready_only_once_it_holds_every_latched_message(context, tmp_path):
     recorder = BagRecorderNode(context=context, parameter_overrides=[
         Parameter('bag_path', value=str(tmp_path / 'bag')),
