@@ -37,6 +37,7 @@ setup(
             'bag_player = flexarm_control.nodes.bag_player:main',
             'node_container = flexarm_control.nodes.node_container:main',
             'command_mux = flexarm_control.nodes.command_mux:main',
+            'trajectory_action = flexarm_control.nodes.trajectory_action:main',
             'flexarm = flexarm_control.cli:main',
         ],
     },

@@ -15,7 +15,11 @@ to reject. The procedure (``docs/arm6.md``):
    in quanta of ``dv = encoder_step / Ts`` (6.0e-3 rad/s); through the velocity gain
    ``Kv = J_i (sum(-p) - 1/Tf) = 380 s_i J_i`` each quantum is a torque step. ``s_i`` is
    the largest scale, at most :data:`MAX_SCALE` (the flywheel study's), for which that
-   step ``Kv dv`` stays within :data:`RIPPLE_FRACTION` of the joint's torque limit.
+   step ``Kv dv`` stays within :data:`RIPPLE_FRACTION` of the joint's torque limit. At a
+   sample time ``Ts`` longer than the study's :data:`DESIGN_SAMPLE_TIME` (1 ms) the scale
+   is also at most ``MAX_SCALE * 1 ms / Ts``: the poles keep the study's size per sample
+   (``|p| Ts``), so the sampled loops keep its margins (DDIC's ``ke = Kv Ts / J`` stays
+   0.57, Tarokh's gain room ``J/Ts - Kv`` stays positive); at 1 ms this changes nothing.
 3. **PID** (cascaded): the pole placement ``tune_cascaded_pid(J_i, poles, Tf)``, velocity
    feed-forward 1, output limit = the drive's torque limit.
 4. **Shared PD part** (as in the flywheel study): Tarokh ``lam = Kp, k = Kv``; DIC
@@ -38,7 +42,9 @@ to reject. The procedure (``docs/arm6.md``):
    flywheel study's 0.01 rad/s).
 
 :func:`design` returns every number; :func:`controller_document` the YAML of one law;
-:func:`write_configs` rewrites ``config/arm6_<law>.yaml`` (``flexarm tune arm6``).
+:func:`write_configs` rewrites ``config/arm6_<law>.yaml`` (``flexarm tune arm6``), or at
+another sample time ``config/arm6_<law>_<T>ms.yaml`` (``python -m
+flexarm_control.design.arm6_tuning --sample-time 0.01``: the real-time demo's).
 """
 
 from dataclasses import dataclass
@@ -57,6 +63,8 @@ BASE_POLES = (-10.0, -40.0, -80.0, -300.0)
 BASE_FILTER_TIME = 0.02
 #: Largest bandwidth scale (the flywheel study's 1.5).
 MAX_SCALE = 1.5
+#: The sample time the procedure was made for (the study's), s.
+DESIGN_SAMPLE_TIME = 0.001
 #: The velocity quantum's torque step may be at most this fraction of the torque limit.
 RIPPLE_FRACTION = 0.05
 #: Margin on the stability conditions of DIC and DDIC.
@@ -120,15 +128,17 @@ def velocity_quantum(encoder_step, sample_time):
     return encoder_step / sample_time
 
 
-def bandwidth_scale(inertia, torque_limit, quantum):
+def bandwidth_scale(inertia, torque_limit, quantum, sample_time=DESIGN_SAMPLE_TIME):
     """
     Return the largest pole scale whose velocity-quantum torque step fits the limit.
 
-    ``Kv(s) = J (sum(-p) - 1/Tf) s`` at scale 1 times ``s``; ``s = min(MAX_SCALE,
-    RIPPLE_FRACTION * torque_limit / (Kv(1) * quantum))``.
+    ``Kv(s) = J (sum(-p) - 1/Tf) s`` at scale 1 times ``s``; ``s = min(MAX_SCALE
+    * min(1, DESIGN_SAMPLE_TIME / Ts), RIPPLE_FRACTION * torque_limit / (Kv(1) *
+    quantum))``.
     """
     kv_unit = inertia * (-sum(BASE_POLES) - 1.0 / BASE_FILTER_TIME)
-    return min(MAX_SCALE, RIPPLE_FRACTION * torque_limit / (kv_unit * quantum))
+    largest = MAX_SCALE * min(1.0, DESIGN_SAMPLE_TIME / sample_time)
+    return min(largest, RIPPLE_FRACTION * torque_limit / (kv_unit * quantum))
 
 
 def reference_torques(physics, trajectory):
@@ -168,7 +178,7 @@ def design(sample_time=None, trajectories=None):
     out = []
     for i, joint in enumerate(plant.joint_names):
         j, limit = float(inertia[i]), float(plant.torque_limit[i])
-        scale = bandwidth_scale(j, limit, quantum)
+        scale = bandwidth_scale(j, limit, quantum, ts)
         poles = tuple(scale * p for p in BASE_POLES)
         tf = BASE_FILTER_TIME / scale
         gains = tune_cascaded_pid(j, poles, tf, velocity_feedforward=1.0,
@@ -227,13 +237,28 @@ def controller_document(law, designs, sample_time):
     return doc
 
 
-def header(law, designs):
+def header(law, designs, sample_time=DESIGN_SAMPLE_TIME):
     """Return the comment block of ``config/arm6_<law>.yaml``."""
-    lines = [f'# {law} on the 6-joint arm (PUMA 560, config/arm6_plant.yaml), one node per joint.',
-             '# Written by `flexarm tune arm6` (flexarm_control/design/arm6_tuning.py; the',
-             '# procedure in docs/arm6.md): J = M_ii at the nominal pose, poles s*(-10,-40,-80,',
-             '# -300) rad/s with s from the velocity-quantum rule, own gains from the stability',
-             '# conditions with the model\'s disturbance rate bound. Per joint:']
+    if sample_time == DESIGN_SAMPLE_TIME:
+        lines = [f'# {law} on the 6-joint arm (PUMA 560, config/arm6_plant.yaml), one node '
+                 'per joint.',
+                 '# Written by `flexarm tune arm6` (flexarm_control/design/arm6_tuning.py; the',
+                 '# procedure in docs/arm6.md): J = M_ii at the nominal pose, poles '
+                 's*(-10,-40,-80,',
+                 '# -300) rad/s with s from the velocity-quantum rule, own gains from the '
+                 'stability',
+                 '# conditions with the model\'s disturbance rate bound. Per joint:']
+    else:
+        lines = [f'# {law} on the 6-joint arm (PUMA 560, config/arm6_plant.yaml) at Ts = '
+                 f'{sample_time * 1e3:g} ms, one node per joint.',
+                 '# Written by `python -m flexarm_control.design.arm6_tuning --sample-time '
+                 f'{sample_time:g}`',
+                 '# (the procedure of docs/arm6.md at this Ts): J = M_ii at the nominal pose, '
+                 'poles',
+                 '# s*(-10,-40,-80,-300) rad/s, s from the velocity-quantum rule and at most',
+                 f'# 1.5 * 1 ms / Ts = {MAX_SCALE * DESIGN_SAMPLE_TIME / sample_time:g} '
+                 '(the study\'s poles per sample), own gains from the',
+                 '# stability conditions with the model\'s disturbance rate bound. Per joint:']
     for d in designs:
         lines.append(f'#   {d.joint}: J {d.inertia:.4g} kg m^2, s {d.scale:.4g}, '
                      f'T {d.torque_need:.4g} N m, Delta1 {d.torque_rate:.4g} N m/s, '
@@ -241,9 +266,11 @@ def header(law, designs):
     return '\n'.join(lines) + '\n'
 
 
-def config_name(law):
-    """Return the file name ``arm6_<law>.yaml``."""
-    return f'arm6_{law}.yaml'
+def config_name(law, sample_time=None):
+    """Return the file name ``arm6_<law>.yaml`` (``arm6_<law>_<T>ms.yaml`` at another Ts)."""
+    if sample_time is None or sample_time == DESIGN_SAMPLE_TIME:
+        return f'arm6_{law}.yaml'
+    return f'arm6_{law}_{sample_time * 1e3:g}ms.yaml'
 
 
 def write_configs(laws=LAWS, directory=None, sample_time=None):
@@ -260,9 +287,35 @@ def write_configs(laws=LAWS, directory=None, sample_time=None):
     directory = directory or config_dir()
     paths = []
     for law in laws:
-        path = os.path.join(directory, config_name(law))
+        path = os.path.join(directory, config_name(law, sample_time))
         with open(path, 'w', encoding='utf-8') as f:
-            f.write(header(law, designs))
+            f.write(header(law, designs, ts))
             yaml.safe_dump(controller_document(law, designs, ts), f, sort_keys=False)
         paths.append(path)
     return paths
+
+
+def main(argv=None):
+    """Write ``config/arm6_<law>[_<T>ms].yaml`` for a sample time (the command line)."""
+    import argparse
+    parser = argparse.ArgumentParser(
+        prog='python -m flexarm_control.design.arm6_tuning',
+        description='the arm6 tuning procedure at a sample time (docs/arm6.md)')
+    parser.add_argument('--sample-time', type=float, default=DESIGN_SAMPLE_TIME,
+                        help='Ts [s] (default 0.001: config/arm6_<law>.yaml)')
+    parser.add_argument('--laws', nargs='*', choices=LAWS, default=list(LAWS))
+    parser.add_argument('--output', help='folder (default: the project\'s config/)')
+    args = parser.parse_args(argv)
+    if not 1e-4 <= args.sample_time <= 0.1:
+        parser.error('--sample-time must be between 0.0001 and 0.1 s')
+    for d in design(args.sample_time):
+        print(f'{d.joint}: J {d.inertia:.4g} kg m^2, scale {d.scale:.4g}, poles '
+              f'{", ".join(f"{p:.4g}" for p in d.poles)} rad/s, T {d.torque_need:.4g} N m, '
+              f'Delta1 {d.torque_rate:.4g} N m/s')
+    for path in write_configs(args.laws, args.output, args.sample_time):
+        print(f'wrote {path}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,4 +1,10 @@
-"""rosbags type store with the ROS 2 Jazzy types plus flexarm_msgs (no ROS needed)."""
+"""
+rosbags type store with the ROS 2 Jazzy types plus flexarm_msgs (no ROS needed).
+
+Also control_msgs/msg/JointTrajectoryControllerState in its Jazzy layout (control_msgs
+5.3+, as trajectory_action publishes it), so the recorder can record it with its
+definition embedded.
+"""
 
 import functools
 import os
@@ -25,5 +31,7 @@ def flexarm_typestore():
     for name in FLEXARM_MESSAGES:
         with open(os.path.join(_msg_dir(), name + '.msg')) as f:
             types.update(get_types_from_msg(f.read(), f'flexarm_msgs/msg/{name}'))
+    from flexarm_control.evaluation.message_types import BUNDLED_LAYOUTS, JTC_STATE
+    types.update(get_types_from_msg(BUNDLED_LAYOUTS[JTC_STATE][-1][1], JTC_STATE))
     store.register(types)
     return store

@@ -1,0 +1,388 @@
+"""
+The trajectory_action node with a real action client, as MoveIt's controller manager uses it.
+
+The 6-joint arm (PUMA 560, ``mujoco`` plant) runs in lockstep on simulated time (the
+simulator waits for every controller's command, so nothing here depends on the machine's
+speed or load) with the laws designed for 10 ms (``config/arm6_pid_10ms.yaml``), six
+joint controllers in one process, ``trajectory_action`` named ``arm_controller`` and the
+bag recorder; an rclpy ``ActionClient`` sends FollowJointTrajectory goals to
+``/arm_controller/follow_joint_trajectory``. Timeouts are wall-clock bounds only a hung
+process reaches; what is asserted are results, tolerances and positions.
+
+Needs control_msgs (``bash ../shared/ros2-tools/install.sh``); skipped without it.
+"""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+import yaml
+
+from flexarm_control.experiments.domains import reserved_domain_id
+from flexarm_control.experiments.runner import config_path
+from flexarm_control.nodes.trajectory_action import CONTROL_MSGS_MISSING
+
+try:
+    from control_msgs.action import FollowJointTrajectory
+    from control_msgs.msg import JointTolerance, JointTrajectoryControllerState
+    from control_msgs.srv import QueryTrajectoryState
+    from rclpy.action import ActionClient
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+except ImportError:
+    FollowJointTrajectory = None
+
+pytestmark = pytest.mark.skipif(FollowJointTrajectory is None, reason=CONTROL_MSGS_MISSING)
+
+JOINTS = [f'joint{i}' for i in range(1, 7)]
+NOMINAL_POSE = [0.0, math.pi / 4, -math.pi, 0.0, math.pi / 4, 0.0]
+SAMPLE_TIME = 0.01
+ACTION = '/arm_controller/follow_joint_trajectory'
+# A 2 s move of every joint, rad: about a third of the arm6 study's joint move.
+STEP = np.array([0.4, -0.3, 0.4, 0.3, -0.3, 0.5])
+# Goal tolerance, rad. Measured with these gains (10 ms PID, lockstep, the 2 s moves
+# here): every joint within 0.4 mrad of the goal 1 s after the last point; 5 mrad leaves
+# more than ten times that, and is well below the moves (0.3-0.5 rad).
+GOAL_TOLERANCE = 5e-3
+# A hold (cancel, abort) is the measured position at that instant with zero velocity, as
+# joint_trajectory_controller holds. Measured after a cancel at ~0.3 rad/s: the joints
+# overshoot it by up to 8 mrad while braking, stick in the model's dry friction for 1-2 s
+# until the integral breaks them free, and are back within 1 mrad 4 s after the cancel.
+# 20 mrad bounds that overshoot with margin and is 5 times less than what is left of the
+# moves when they are stopped (> 0.1 rad).
+HOLD_TOLERANCE = 0.02
+HOLD_WINDOW = 400  # samples (4 s) watched after a hold
+WALL_TIMEOUT = 300.0  # s: only a hung process reaches it
+
+
+def rest_to_rest(start, target, duration, points=21):
+    """A quintic rest-to-rest trajectory as a planner sends it (p, v, a; first point t=0)."""
+    start, target = np.asarray(start, float), np.asarray(target, float)
+    msg = JointTrajectory()
+    msg.joint_names = list(JOINTS)
+    for k in range(points):
+        t = duration * k / (points - 1)
+        s = t / duration
+        shape = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+        rate = (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / duration
+        curve = (60 * s - 180 * s ** 2 + 120 * s ** 3) / duration ** 2
+        p = JointTrajectoryPoint()
+        p.positions = (start + (target - start) * shape).tolist()
+        p.velocities = ((target - start) * rate).tolist()
+        p.accelerations = ((target - start) * curve).tolist()
+        sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+        p.time_from_start.sec, p.time_from_start.nanosec = sec, nsec
+        msg.points.append(p)
+    msg.points[-1].velocities = [0.0] * len(JOINTS)
+    return msg
+
+
+class Proc:
+    """A node process with its output kept."""
+
+    def __init__(self, cmd, env):
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True, env=env)
+        self.lines = []
+        self._reader = threading.Thread(target=self._pump, daemon=True)
+        self._reader.start()
+
+    def _pump(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(60)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._reader.join(timeout=5)
+        return self.proc.returncode
+
+
+class Arm:
+    """The simulated arm, its controllers, trajectory_action, a recorder and a client."""
+
+    def __init__(self, domain, folder, law='pid'):
+        env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
+        overrides = os.path.join(folder, 'overrides.yaml')
+        with open(overrides, 'w') as f:
+            yaml.safe_dump({'/**': {'ros__parameters': {
+                'use_sim_time': True, 'qos_profile': 'lockstep',
+                'hold_without_reference': True}}}, f)
+        self.bag = os.path.join(folder, 'bag')
+        self.stopped = set()
+        py = [sys.executable, '-m']
+        self.procs = {
+            'recorder': Proc(py + [
+                'flexarm_control.nodes.bag_recorder', '--ros-args',
+                '-p', f'bag_path:={self.bag}',
+                '-p', 'topics:=[/joint_states,/reference_trajectory,'
+                      '/arm_controller/controller_state]',
+                '-p', 'types:=[sensor_msgs/msg/JointState,trajectory_msgs/msg/JointTrajectory,'
+                      'control_msgs/msg/JointTrajectoryControllerState]'], env),
+            'controllers': Proc(py + ['flexarm_control.nodes.node_container'] + [
+                f'{j}_controller=joint_controller' for j in JOINTS] + [
+                '--ros-args', '--params-file', config_path(f'arm6_{law}_10ms.yaml'),
+                '--params-file', overrides], env),
+            'action': Proc(py + [
+                'flexarm_control.nodes.trajectory_action', '--ros-args',
+                '-r', '__node:=arm_controller', '-p', 'use_sim_time:=true',
+                '-p', f'joints:=[{",".join(JOINTS)}]', '-p', 'qos_profile:=lockstep',
+                '-p', 'constraints.goal_time:=1.0'], env),
+            'simulator': Proc(py + [
+                'flexarm_plants.nodes.plant_simulator', '--ros-args',
+                '--params-file', config_path('arm6_plant.yaml'),
+                '-p', f'sample_time:={SAMPLE_TIME}', '-p', 'mode:=lockstep',
+                '-p', f'initial_position:=[{",".join(map(str, NOMINAL_POSE))}]',
+                '-p', 'wait_for_subscribers:=7', '-p', 'exit_when_done:=false'], env),
+        }
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('moveit_stand_in', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.client = ActionClient(self.node, FollowJointTrajectory, ACTION)
+        self.states = []  # (stamp ns, feedback positions, reference positions, efforts)
+        self.node.create_subscription(JointTrajectoryControllerState,
+                                      '/arm_controller/controller_state', self._on_state, 100)
+        self.topic = self.node.create_publisher(JointTrajectory,
+                                                '/arm_controller/joint_trajectory', 10)
+        self.query = self.node.create_client(QueryTrajectoryState,
+                                             '/arm_controller/query_state')
+
+    def wait_ready(self):
+        assert self.spin(lambda: self.client.server_is_ready() and len(self.states) > 10), \
+            self.logs()
+
+    def _on_state(self, msg):
+        self.states.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                            np.array(msg.feedback.positions), np.array(msg.reference.positions),
+                            np.array(msg.output.effort)))
+
+    def logs(self):
+        return '\n'.join(f'--- {name}\n' + ''.join(p.lines[-40:])
+                         for name, p in self.procs.items())
+
+    def spin(self, predicate, timeout=WALL_TIMEOUT):
+        end = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < end:
+            for name, p in self.procs.items():
+                assert p.proc.poll() is None or name in self.stopped, f'{name} exited\n' + \
+                    self.logs()
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def position(self):
+        return self.states[-1][1]
+
+    def wait_samples(self, count):
+        """Let ``count`` more samples of simulated time pass."""
+        n = len(self.states)
+        assert self.spin(lambda: len(self.states) >= n + count), self.logs()
+
+    def send(self, trajectory, feedback=None, **goal_fields):
+        goal = FollowJointTrajectory.Goal(trajectory=trajectory, **goal_fields)
+        future = self.client.send_goal_async(goal, feedback_callback=feedback)
+        assert self.spin(future.done), self.logs()
+        return future.result()
+
+    def result(self, handle):
+        future = handle.get_result_async()
+        assert self.spin(future.done), self.logs()
+        return future.result()
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        codes = {name: p.stop() for name, p in reversed(list(self.procs.items()))}
+        return codes
+
+
+@pytest.fixture(scope='module')
+def arm(tmp_path_factory):
+    # A domain reserved for the module (the per-test reservations of conftest end with
+    # each test; these processes live across the module's tests).
+    with reserved_domain_id() as domain:
+        a = Arm(domain, str(tmp_path_factory.mktemp('arm6_action')))
+        try:
+            a.wait_ready()
+            yield a
+        finally:
+            a.close()
+
+
+def _assert_holds(arm, n0, target):
+    """From sample ``n0`` on the reference holds still and so does the arm (within)."""
+    arm.wait_samples(HOLD_WINDOW)
+    window = arm.states[n0 + 20:]  # the hold reaches the controllers within a few samples
+    reference = np.array([s[2] for s in window])
+    measured = np.array([s[1] for s in window])
+    assert np.ptp(reference, axis=0).max() < 1e-12  # one position, held
+    assert np.abs(measured - reference).max() < HOLD_TOLERANCE
+    assert np.abs(measured[-1] - reference[-1]).max() < GOAL_TOLERANCE  # settled on it
+    assert np.abs(reference[-1] - target).min() > 0.1  # stopped early in the move
+
+
+def _move_goal(arm, step=STEP, duration=2.0):
+    start = arm.position()
+    return rest_to_rest(start, start + step, duration), start + step
+
+
+def test_a_2s_move_of_six_joints_succeeds_with_monotone_feedback(arm):
+    trajectory, target = _move_goal(arm)
+    feedback = []
+    handle = arm.send(trajectory, feedback=feedback.append, goal_tolerance=[
+        JointTolerance(name=j, position=GOAL_TOLERANCE) for j in JOINTS])
+    assert handle.accepted
+    result = arm.result(handle)
+    assert result.result.error_code == FollowJointTrajectory.Result.SUCCESSFUL, \
+        result.result.error_string
+    assert result.status == 4  # GoalStatus.STATUS_SUCCEEDED
+    assert np.all(np.abs(arm.position() - target) <= GOAL_TOLERANCE)
+    stamps = [f.feedback.header.stamp.sec * 10 ** 9 + f.feedback.header.stamp.nanosec
+              for f in feedback]
+    assert len(stamps) >= 3
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    since = [f.feedback.desired.time_from_start.sec + f.feedback.desired.time_from_start.nanosec
+             * 1e-9 for f in feedback]
+    assert all(b > a for a, b in zip(since, since[1:]))
+    last = feedback[-1].feedback
+    assert list(last.joint_names) == JOINTS
+    assert np.allclose(np.array(last.desired.positions) - np.array(last.actual.positions),
+                       last.error.positions, atol=1e-12)
+
+
+def _since_start(feedback_msg):
+    d = feedback_msg.feedback.desired.time_from_start
+    return d.sec + d.nanosec * 1e-9
+
+
+def test_a_path_tolerance_the_arm_cannot_hold_aborts_and_holds(arm):
+    # 0.1 mrad: the moves here lag their reference by up to 21 mrad (measured), 200 times
+    # more; only a perfect follower would hold it.
+    trajectory, target = _move_goal(arm, -STEP)
+    handle = arm.send(trajectory, path_tolerance=[
+        JointTolerance(name=j, position=1e-4) for j in JOINTS])
+    assert handle.accepted
+    result = arm.result(handle)
+    n0 = len(arm.states)
+    assert result.result.error_code == FollowJointTrajectory.Result.PATH_TOLERANCE_VIOLATED
+    assert result.status == 6  # ABORTED
+    _assert_holds(arm, n0, target)
+
+
+def test_unknown_joints_and_malformed_goals_are_rejected(arm):
+    start = arm.position()
+    good, _ = _move_goal(arm)
+    unknown = rest_to_rest(start, start + STEP, 2.0)
+    unknown.joint_names[5] = 'joint7'
+    partial = rest_to_rest(start, start + STEP, 2.0)
+    partial.joint_names = JOINTS[:5]
+    for p in partial.points:
+        p.positions, p.velocities, p.accelerations = (
+            list(p.positions)[:5], list(p.velocities)[:5], list(p.accelerations)[:5])
+    empty = JointTrajectory(joint_names=list(JOINTS))
+    moving_end = rest_to_rest(start, start + STEP, 2.0)
+    moving_end.points[-1].velocities = [0.1] * 6
+    for bad in (unknown, partial, empty, moving_end):
+        assert not arm.send(bad).accepted
+    assert 'joint7' in ''.join(arm.procs['action'].lines)
+    arm.wait_samples(20)
+    assert np.all(np.abs(arm.position() - start) < 1e-3)  # nothing was sent
+
+
+def test_cancel_mid_move_holds_the_arm(arm):
+    trajectory, target = _move_goal(arm, STEP, duration=4.0)
+    feedback = []
+    handle = arm.send(trajectory, feedback=feedback.append)
+    assert handle.accepted
+    assert arm.spin(lambda: feedback and _since_start(feedback[-1]) > 1.5), arm.logs()
+    at_cancel = arm.position()
+    cancel = handle.cancel_goal_async()
+    assert arm.spin(cancel.done)
+    result = arm.result(handle)
+    assert result.status == 5  # CANCELED
+    n0 = len(arm.states)
+    _assert_holds(arm, n0, target)
+    assert np.all(np.abs(arm.states[-1][2] - at_cancel) < HOLD_TOLERANCE)
+
+
+def test_a_second_goal_preempts_the_first(arm):
+    first, _ = _move_goal(arm, -STEP, duration=4.0)
+    feedback = []
+    one = arm.send(first, feedback=feedback.append)
+    assert one.accepted
+    assert arm.spin(lambda: feedback and _since_start(feedback[-1]) > 1.0), arm.logs()
+    now = arm.position()
+    second = rest_to_rest(now, now + STEP / 2, 2.0)
+    target = now + STEP / 2
+    two = arm.send(second, goal_tolerance=[
+        JointTolerance(name=j, position=GOAL_TOLERANCE) for j in JOINTS])
+    assert two.accepted
+    result_one = arm.result(one)
+    assert result_one.status == 6  # ABORTED
+    assert result_one.result.error_code == FollowJointTrajectory.Result.INVALID_GOAL
+    assert 'preempted' in result_one.result.error_string
+    result_two = arm.result(two)
+    assert result_two.result.error_code == FollowJointTrajectory.Result.SUCCESSFUL
+    assert np.all(np.abs(arm.position() - target) <= GOAL_TOLERANCE)
+
+
+def test_query_state_and_the_topic_interface(arm):
+    start = arm.position()
+    target = start - STEP / 2
+    trajectory = rest_to_rest(start, target, 2.0)
+    arm.topic.publish(trajectory)
+    assert arm.spin(lambda: np.abs(arm.states[-1][2] - start).max() > 1e-3), arm.logs()
+    assert arm.query.wait_for_service(timeout_sec=30)
+    stamp = arm.states[-1][0] + 500_000_000
+    request = QueryTrajectoryState.Request()
+    request.time.sec, request.time.nanosec = divmod(stamp, 1_000_000_000)
+    future = arm.query.call_async(request)
+    assert arm.spin(future.done)
+    answer = future.result()
+    assert answer.success, answer.message
+    assert list(answer.name) == JOINTS
+    between = (np.array(answer.position) - start) / (target - start)
+    assert np.all((between > 0) & (between < 1))
+    arm.wait_samples(300)
+    assert np.all(np.abs(arm.position() - target) < GOAL_TOLERANCE)
+    request.time.sec += 10  # after the trajectory's end
+    future = arm.query.call_async(request)
+    assert arm.spin(future.done)
+    assert not future.result().success
+
+
+def test_the_bag_scores_the_executed_motion(arm):
+    from flexarm_control.evaluation.pipeline import evaluate_bag
+    arm.stopped.add('recorder')
+    assert arm.procs['recorder'].stop() == 0
+    by_goal = evaluate_bag(arm.bag, reference='/reference_trajectory', measured='/joint_states',
+                           kinematics='none')
+    by_state = evaluate_bag(arm.bag, topic='/arm_controller/controller_state',
+                            kinematics='none')
+    # The same motion scored two ways: the goals on /reference_trajectory followed as the
+    # controllers follow them (from the measured position, at the first measurement after
+    # receipt) against /joint_states, and the controllers' own reference and measurement
+    # in ~/controller_state. The evaluator starts a goal at the first sample after the
+    # recorder received it, the controllers at the first after they did: a sample or two
+    # apart, which moves the scores by 1-4 % here (measured); 10 % allows for that and
+    # still tells a scored move (errors of 8-21 mrad) from anything else.
+    assert by_goal.result.samples > 1000  # every move of the module, 10 ms samples
+    for j in JOINTS:
+        g, s = by_goal.result.signals[j], by_state.result.signals[j]
+        assert 1e-3 < s.max < 0.05, (j, s.max)
+        assert abs(g.max - s.max) < 0.1 * s.max, (j, g.max, s.max)
+        assert abs(g.rms - s.rms) < 0.1 * s.rms, (j, g.rms, s.rms)
