@@ -107,7 +107,8 @@ def run(sample_time, seconds, law):
         node = rclpy.create_node('benchmark_client', context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        client = ActionClient(node, FollowJointTrajectory, '/arm_controller/follow_joint_trajectory')
+        client = ActionClient(node, FollowJointTrajectory,
+                              '/arm_controller/follow_joint_trajectory')
         results, position, sign = [], list(NOMINAL_POSE), 1.0
         started = time.monotonic()
 

@@ -35,6 +35,7 @@ EXECUTABLES = {  # ros2 run flexarm_control <executable> [args]: a line saying i
     'bag_recorder': (['--ros-args', '-p', 'bag_path:={tmp}/bag'], 'recording'),
     'command_mux': (['--ros-args', '-p', 'joints:=[joint1,joint2]'], 'effort_controller'),
     'node_container': (['c=joint_controller', 't=trajectory_publisher'], 'published'),
+    'trajectory_action': (['--ros-args', '-p', 'joints:=[joint1,joint2]'], 'serving'),
     'evaluator': None,  # needs a bag: tested below
     'flexarm': (['list'], None),
 }
@@ -104,8 +105,22 @@ def test_every_executable_is_listed():
         assert f'flexarm_control {name}' in out
 
 
+def _has_control_msgs():
+    try:
+        import control_msgs.action  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+NO_CONTROL_MSGS = ('control_msgs is not installed (ros-jazzy-control-msgs, or bash '
+                   '../shared/ros2-tools/install.sh)')
+
+
 @pytest.mark.parametrize('name', [n for n, v in EXECUTABLES.items() if v])
 def test_ros2_run_every_node(tmp_path, env, name):
+    if name == 'trajectory_action' and not _has_control_msgs():
+        pytest.skip(NO_CONTROL_MSGS)
     args, ready = EXECUTABLES[name]
     args = [a.format(tmp=tmp_path) for a in args]
     if ready is None:
@@ -230,3 +245,39 @@ def test_joint_controllers_launch_for_any_robot_under_a_namespace(tmp_path, env)
         assert '/rig/joint_states' in topics and '/rig/joint_commands' in topics
     finally:
         assert run.stop() == 0
+
+
+ARM6_POSE = '0.0, 0.7853981633974483, -3.141592653589793, 0.0, 0.7853981633974483, 0.0'
+
+
+@pytest.mark.skipif(not _has_control_msgs(), reason=NO_CONTROL_MSGS)
+def test_arm6_trajectory_launch_and_ros2_action_send_goal(env):
+    # The demo in lockstep (mode:=lockstep: the simulator waits for every command, so the
+    # result does not depend on the machine's load); the goal as a user types it.
+    run = Background(['ros2', 'launch', 'flexarm_control', 'arm6_trajectory.launch.py',
+                      'mode:=lockstep'], env)
+    try:
+        run.wait_for('serving /arm_controller/follow_joint_trajectory')
+        run.wait_for('[plant_simulator]: started')
+        target = [p + d for p, d in zip(map(float, ARM6_POSE.split(',')),
+                                        (0.3, -0.2, 0.3, 0.2, -0.2, 0.3))]
+        goal = ('{trajectory: {joint_names: [joint1, joint2, joint3, joint4, joint5, joint6], '
+                f'points: [{{positions: {target}, time_from_start: {{sec: 2}}}}]}}}}')
+        sent = subprocess.run(['ros2', 'action', 'send_goal', '--feedback',
+                               '/arm_controller/follow_joint_trajectory',
+                               'control_msgs/action/FollowJointTrajectory', goal],
+                              capture_output=True, text=True, env=env, timeout=300)
+        out = _out(sent)
+        assert 'Goal accepted' in out, out
+        assert 'Feedback:' in out and 'desired:' in out, out[-3000:]
+        assert 'Goal finished with status: SUCCEEDED' in out, out[-3000:]
+        rejected = subprocess.run(['ros2', 'action', 'send_goal',
+                                   '/arm_controller/follow_joint_trajectory',
+                                   'control_msgs/action/FollowJointTrajectory',
+                                   '{trajectory: {joint_names: [elbow], points: '
+                                   '[{positions: [0.0], time_from_start: {sec: 1}}]}}'],
+                                  capture_output=True, text=True, env=env, timeout=300)
+        assert 'Goal was rejected' in _out(rejected), _out(rejected)
+    finally:
+        code = run.stop()
+    assert code == 0, ''.join(run.lines)[-3000:]

@@ -48,8 +48,9 @@ ACTION = '/arm_controller/follow_joint_trajectory'
 # A 2 s move of every joint, rad: about a third of the arm6 study's joint move.
 STEP = np.array([0.4, -0.3, 0.4, 0.3, -0.3, 0.5])
 # Goal tolerance, rad. Measured with these gains (10 ms PID, lockstep, the 2 s moves
-# here): every joint within 0.4 mrad of the goal 1 s after the last point; 5 mrad leaves
-# more than ten times that, and is well below the moves (0.3-0.5 rad).
+# here): at the last point every joint is within 2.4 mrad of it and still settling
+# (constraints.goal_time 1 s gives it that long); 5 mrad is twice that, and 1/60 of the
+# smallest move (0.3 rad), so a goal that is not reached cannot pass for one.
 GOAL_TOLERANCE = 5e-3
 # A hold (cancel, abort) is the measured position at that instant with zero velocity, as
 # joint_trajectory_controller holds. Measured after a cancel at ~0.3 rad/s: the joints
@@ -63,7 +64,7 @@ WALL_TIMEOUT = 300.0  # s: only a hung process reaches it
 
 
 def rest_to_rest(start, target, duration, points=21):
-    """A quintic rest-to-rest trajectory as a planner sends it (p, v, a; first point t=0)."""
+    """Return a quintic rest-to-rest trajectory as a planner sends it (p, v, a; from t=0)."""
     start, target = np.asarray(start, float), np.asarray(target, float)
     msg = JointTrajectory()
     msg.joint_names = list(JOINTS)

@@ -186,7 +186,7 @@ class TrajectoryExecution:
     # -- acceptance -----------------------------------------------------------------------
     @property
     def active_goal(self):
-        """The id of the goal being executed, or None."""
+        """Return the id of the goal being executed, or None."""
         return None if self._running is None else self._running.goal_id
 
     @property
@@ -234,7 +234,7 @@ class TrajectoryExecution:
 
     def replace(self, goal, now_ns):
         """
-        A trajectory from the topic interface: it replaces the running one.
+        Replace the running trajectory by one from the topic interface.
 
         A running goal stays active and is judged on the new trajectory (with its own
         tolerances), as joint_trajectory_controller does.
@@ -256,7 +256,7 @@ class TrajectoryExecution:
         return Decision([outcome], self._hold())
 
     def _complete(self, goal):
-        """The goal over every joint in the group's order; missing joints hold."""
+        """Return the goal over every joint in the group's order; missing joints hold."""
         order = [goal.joint_names.index(j) if j in goal.joint_names else None
                  for j in self.joints]
         hold = self.latest.actual_position
@@ -279,7 +279,7 @@ class TrajectoryExecution:
             efforts=[[] for _ in goal.times_ns])
 
     def _hold(self):
-        """The trajectory that holds the measured position (and stop judging)."""
+        """Return the trajectory holding the measured position; stop judging."""
         if self._running is not None:
             self._running.goal_id = None
             self._running.holding = True

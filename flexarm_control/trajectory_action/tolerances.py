@@ -58,6 +58,7 @@ def default_tolerances(joints, trajectory=None, goal=None,
     Parameters
     ----------
     joints : sequence of str
+        The controller's joints.
     trajectory, goal : mapping of joint name to float, optional
         ``constraints.<joint>.trajectory`` / ``.goal`` (position tolerances; missing: 0).
     stopped_velocity : float
@@ -109,6 +110,7 @@ def goal_tolerances(defaults, joints, path_tolerance=(), goal_tolerance=(),
     Parameters
     ----------
     defaults : SegmentTolerances
+        The tolerances from parameters.
     joints : sequence of str
         The controller's joints (order of ``defaults``).
     path_tolerance, goal_tolerance : sequence of (name, position, velocity, acceleration)
