@@ -158,6 +158,10 @@ def run(sample_time, seconds, law):
     if m:
         out.update(latency_median_ms=float(m.group(1)), latency_p99_ms=float(m.group(2)),
                    latency_max_ms=float(m.group(3)), commands=int(m.group(4)))
+    out['rejections'] = [line.split('goal rejected: ', 1)[1].strip()
+                         for line in procs['action'][1] if 'goal rejected: ' in line]
+    out['aborts'] = [line.split('goal aborted: ', 1)[1].strip()
+                     for line in procs['action'][1] if 'goal aborted: ' in line]
     m = re.search(r'done: (\d+) samples published', log)
     out['samples'] = int(m.group(1)) if m else None
     return out

@@ -53,6 +53,24 @@ def test_committed_configs_are_what_the_procedure_gives(designs):
         assert committed == arm6_tuning.controller_document(law, designs, TS), law
 
 
+def test_the_10ms_configs_are_the_procedure_at_10ms_with_the_studys_poles_per_sample():
+    ts = 0.01
+    slow = arm6_tuning.design(ts)
+    for law in arm6_tuning.LAWS:
+        with open(config_path(arm6_tuning.config_name(law, ts)), encoding='utf-8') as f:
+            committed = yaml.safe_load(f)
+        assert committed == arm6_tuning.controller_document(law, slow, ts), law
+    for d in slow:
+        # The cap 1.5 * 1 ms / Ts binds on every joint (the velocity quantum is 10 times
+        # smaller at 10 ms): the fastest pole has the study's largest size per sample.
+        assert d.scale == pytest.approx(0.15)
+        assert max(abs(p) for p in d.poles) * ts == pytest.approx(300 * 1.5 * TS)
+        ddic = arm6_tuning.law_gains('ddic', d, ts)
+        assert 0 < ddic['ke'] < 1  # |1 - ke| < 1: the DDIC loop's condition
+        tarokh = arm6_tuning.law_gains('tarokh', d, ts)
+        assert d.inertia / ts - tarokh['k'] > 0
+
+
 def test_effective_inertia_is_the_mass_matrix_diagonal_with_the_rotor(designs):
     physics = model_physics()
     inertia = np.array([d.inertia for d in designs])

@@ -387,3 +387,22 @@ def test_the_bag_scores_the_executed_motion(arm):
         assert 1e-3 < s.max < 0.05, (j, s.max)
         assert abs(g.max - s.max) < 0.1 * s.max, (j, g.max, s.max)
         assert abs(g.rms - s.rms) < 0.1 * s.rms, (j, g.rms, s.rms)
+
+
+@pytest.mark.parametrize('args, named', [
+    (['joints:=[joint1,joint1]'], 'joints'),
+    (['joints:=[joint1]', 'constraints.joint9.goal:=0.1'], 'constraints.joint9.goal'),
+    (['joints:=[joint1]', 'constraints.joint1.trajectory:=-0.1'],
+     'constraints.joint1.trajectory'),
+    (['joints:=[joint1]', 'feedback_rate:=0.0'], 'feedback_rate'),
+])
+def test_bad_parameters_are_refused_at_start_up(args, named):
+    from conftest import unique_domain_id
+    cmd = [sys.executable, '-m', 'flexarm_control.nodes.trajectory_action', '--ros-args']
+    for a in args:
+        cmd += ['-p', a]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=120,
+                         env={**os.environ, 'ROS_DOMAIN_ID': str(unique_domain_id())})
+    out = run.stdout + run.stderr
+    assert run.returncode == 2, out
+    assert named in out and 'Traceback' not in out
