@@ -297,11 +297,12 @@ def test_unknown_joints_and_malformed_goals_are_rejected(arm):
     empty = JointTrajectory(joint_names=list(JOINTS))
     moving_end = rest_to_rest(start, start + STEP, 2.0)
     moving_end.points[-1].velocities = [0.1] * 6
+    reference = arm.states[-1][2]
     for bad in (unknown, partial, empty, moving_end):
         assert not arm.send(bad).accepted
     assert 'joint7' in ''.join(arm.procs['action'].lines)
     arm.wait_samples(20)
-    assert np.all(np.abs(arm.position() - start) < 1e-3)  # nothing was sent
+    assert np.array_equal(arm.states[-1][2], reference)  # nothing reached the controllers
 
 
 def test_cancel_mid_move_holds_the_arm(arm):
@@ -406,3 +407,30 @@ def test_bad_parameters_are_refused_at_start_up(args, named):
     out = run.stdout + run.stderr
     assert run.returncode == 2, out
     assert named in out and 'Traceback' not in out
+
+
+def test_malformed_controller_states_are_refused_and_counted():
+    from conftest import unique_domain_id
+    from flexarm_control.nodes.trajectory_action import TrajectoryActionNode
+    from flexarm_msgs.msg import ControllerState
+    from rclpy.parameter import Parameter
+    context = rclpy.context.Context()
+    rclpy.init(context=context, domain_id=unique_domain_id())
+    try:
+        node = TrajectoryActionNode('arm_controller', context=context, parameter_overrides=[
+            Parameter('joints', value=['joint1', 'joint2'])])
+
+        def state(joint, stamp, measured=0.1, reference=0.1):
+            msg = ControllerState(joint_name=joint, measured=measured, reference=reference)
+            msg.measurement_stamp.sec = stamp
+            return msg
+        node._on_state('joint1', state('joint2', 1))  # another joint's state on this topic
+        node._on_state('joint1', state('joint1', 1, measured=float('nan')))
+        node._on_state('joint2', state('joint2', 1, reference=float('inf')))
+        assert node.rejected_states == 3 and node.core.latest is None
+        node._on_state('joint1', state('joint1', 2))
+        node._on_state('joint2', state('joint2', 2))
+        assert node.core.latest.stamp_ns == 2_000_000_000
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

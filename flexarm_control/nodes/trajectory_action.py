@@ -19,6 +19,7 @@ cancel and results are joint_trajectory_controller's (jazzy), in the ROS-free co
 ``docs/integration.md``. The node only translates messages and parameters.
 """
 
+import math
 import sys
 
 from rclpy.clock import Clock, ClockType
@@ -192,11 +193,18 @@ class TrajectoryActionNode(Node):
         return self.get_clock().now().nanoseconds
 
     def _on_state(self, joint, msg):
+        why = None
         if msg.joint_name != joint:
+            why = f'a controller state of joint {msg.joint_name!r} on {joint}\'s topic'
+        elif not all(math.isfinite(v) for v in (
+                msg.reference, msg.reference_velocity, msg.reference_acceleration,
+                msg.measured, msg.effort)):
+            # A velocity may be NaN (a JointState without velocities); positions may not.
+            why = f'a non-finite controller state of {joint}'
+        if why is not None:
             self.rejected_states += 1
-            self.get_logger().warning(
-                f'a controller state of joint {msg.joint_name!r} on {joint}\'s topic: '
-                f'ignored ({self.rejected_states} so far)', throttle_duration_sec=5.0)
+            self.get_logger().warning(f'{why}: ignored ({self.rejected_states} so far)',
+                                      throttle_duration_sec=5.0)
             return
         sample = self._collector.add(joint, JointSample(
             _ns(msg.measurement_stamp), msg.reference, msg.reference_velocity,
