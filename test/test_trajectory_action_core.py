@@ -317,3 +317,11 @@ def test_segment_tolerances_default_to_nothing_enforced():
     d = default_tolerances(JOINTS)
     assert all(t == StateTolerance() for t in d.path)
     assert all(t == StateTolerance(velocity=0.01) for t in d.goal)
+
+
+def test_the_recorders_controller_state_layout_is_the_bundled_jazzy_one():
+    from flexarm_control.evaluation import typestore
+    from flexarm_control.evaluation.message_types import BUNDLED_LAYOUTS, JTC_STATE
+    assert typestore.JTC_STATE == JTC_STATE
+    assert typestore.JTC_STATE_JAZZY == BUNDLED_LAYOUTS[JTC_STATE][-1][1]
+    assert JTC_STATE in typestore.flexarm_typestore().fielddefs

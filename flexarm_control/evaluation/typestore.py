@@ -12,6 +12,20 @@ import os
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
 FLEXARM_MESSAGES = ('JointCommand', 'CouplingTorque', 'ControllerState', 'TrackingMetrics')
+JTC_STATE = 'control_msgs/msg/JointTrajectoryControllerState'
+#: Its Jazzy layout (control_msgs 5.3+; message_types bundles the same text, tested).
+JTC_STATE_JAZZY = '\n'.join([
+    'std_msgs/Header header', 'string[] joint_names',
+    'trajectory_msgs/JointTrajectoryPoint reference',
+    'trajectory_msgs/JointTrajectoryPoint feedback',
+    'trajectory_msgs/JointTrajectoryPoint error',
+    'trajectory_msgs/JointTrajectoryPoint output',
+    'string[] multi_dof_joint_names',
+    'trajectory_msgs/MultiDOFJointTrajectoryPoint multi_dof_reference',
+    'trajectory_msgs/MultiDOFJointTrajectoryPoint multi_dof_feedback',
+    'trajectory_msgs/MultiDOFJointTrajectoryPoint multi_dof_error',
+    'trajectory_msgs/MultiDOFJointTrajectoryPoint multi_dof_output',
+    'float64 speed_scaling_factor']) + '\n'
 
 
 def _msg_dir():
@@ -31,7 +45,6 @@ def flexarm_typestore():
     for name in FLEXARM_MESSAGES:
         with open(os.path.join(_msg_dir(), name + '.msg')) as f:
             types.update(get_types_from_msg(f.read(), f'flexarm_msgs/msg/{name}'))
-    from flexarm_control.evaluation.message_types import BUNDLED_LAYOUTS, JTC_STATE
-    types.update(get_types_from_msg(BUNDLED_LAYOUTS[JTC_STATE][-1][1], JTC_STATE))
+    types.update(get_types_from_msg(JTC_STATE_JAZZY, JTC_STATE))
     store.register(types)
     return store
