@@ -16,7 +16,6 @@ Usage: ``python benchmarks/arm6_action_realtime.py [--sample-time 0.01] [--secon
 
 import argparse
 import json
-import math
 import os
 import re
 import signal
@@ -27,7 +26,6 @@ import threading
 import time
 
 JOINTS = [f'joint{i}' for i in range(1, 7)]
-NOMINAL_POSE = [0.0, math.pi / 4, -math.pi, 0.0, math.pi / 4, 0.0]
 STEP = [0.4, -0.3, 0.4, 0.3, -0.3, 0.5]
 
 
@@ -75,6 +73,7 @@ def run(sample_time, seconds, law):
     from control_msgs.action import FollowJointTrajectory
     from flexarm_control.experiments.domains import reserved_domain_id
     from flexarm_control.experiments.runner import config_path
+    from flexarm_control.trajectories.arm6 import NOMINAL_POSE
     folder = tempfile.mkdtemp(prefix='arm6-action-rt-')
     with reserved_domain_id() as domain:
         env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}

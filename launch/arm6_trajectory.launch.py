@@ -28,9 +28,10 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from flexarm_control.trajectories.arm6 import NOMINAL_POSE
+
 SAMPLE_TIME = 0.01
 JOINTS = ['joint1', 'joint2', 'joint3', 'joint4', 'joint5', 'joint6']
-NOMINAL_POSE = [0.0, 0.7853981633974483, -3.141592653589793, 0.0, 0.7853981633974483, 0.0]
 LAWS = ('pid', 'tarokh', 'dic', 'ddic')
 LAYOUTS = ('controllers', 'isolated')
 MODES = ('realtime', 'lockstep')
@@ -62,7 +63,7 @@ def _actions(context):
         executable='plant_simulator', name='plant_simulator',
         parameters=[_config('arm6_plant.yaml'), {
             'sample_time': SAMPLE_TIME, 'mode': mode, 'duration': 0.0,
-            'initial_position': NOMINAL_POSE, 'wait_for_subscribers': len(JOINTS),
+            'initial_position': list(NOMINAL_POSE), 'wait_for_subscribers': len(JOINTS),
             'exit_when_done': False}], **common)
     names = [f'{j}_controller' for j in JOINTS]
     if layout == 'controllers':
