@@ -31,6 +31,7 @@
   <exec_depend>python3-psutil</exec_depend>
   <!-- dask, distributed (the cluster engine) and optuna (gain search) have no rosdep keys
        for Jazzy's platforms: pip install -r requirements-extra.txt (pinned). -->
+  <exec_depend>control_msgs</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -24,7 +24,7 @@ LAYERS = (
                     'flexarm_control.provenance')),
     ('cluster', ('flexarm_control.cluster',)),
     ('math', ('flexarm_control.trajectories', 'flexarm_control.design',
-              'flexarm_control.controllers')),
+              'flexarm_control.controllers', 'flexarm_control.trajectory_action')),
     ('plants', ('flexarm_plants',)),
     ('ros_interface', ('flexarm_control.ros_interface',)),
     ('evaluation', ('flexarm_control.evaluation',)),
