@@ -25,7 +25,7 @@ def evaluate(experiment, recording):
 
 
 def row(experiment, evaluation):
-    """Return the run's row (every number of the evaluation)."""
+    """Return the table line of a run: every number of its evaluation."""
     out = {'name': experiment.name}
     for signal, stats in evaluation.signals.items():
         out.update({f'{signal}_{k}': v for k, v in stats.to_dict().items()

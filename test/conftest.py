@@ -26,7 +26,7 @@ def unique_domain_id():
 
 @pytest.fixture
 def context():
-    """An rclpy context of its own, on a reserved domain, shut down at the end."""
+    """Yield an rclpy context of its own, on a reserved domain, shut down at the end."""
     import rclpy
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=unique_domain_id())

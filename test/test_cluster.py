@@ -27,7 +27,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def serial_rows():
-    """The tiny study's rows, each run in this process (the reference)."""
+    """Return the tiny study's rows, each run in this process (the reference)."""
     rows = {}
     for name, experiment in cluster_study.experiments().items():
         recording = runner.run_plain_loop(experiment)

@@ -41,7 +41,7 @@ CASE = ('circle', True)  # the flywheel study's Table IV case
 
 
 def base_experiment(law):
-    """The experiment every trial of ``law`` varies."""
+    """Return the experiment every trial of ``law`` varies."""
     return flywheel.make_experiment(law, *CASE, settle_time=0.5)
 
 
@@ -53,7 +53,7 @@ def committed_gains(law):
 
 
 def trial_experiment(law, factors, name, stop_after=None):
-    """The base experiment with each searched gain scaled by its factor, both joints."""
+    """Return the base experiment, each searched gain scaled by its factor on both joints."""
     base = dataclasses.replace(base_experiment(law), stop_after=stop_after)
     overrides = list(base.controller_overrides)
     for node, gains in committed_gains(law).items():

@@ -116,7 +116,7 @@ def experiments(chosen=None, stop_after=None):
 
 
 def plain_options(experiment):
-    """The plain loop's options of one run: its computation delay."""
+    """Return the plain loop's options of one run: its computation delay."""
     return {'command_delay_samples': int(experiment.info['delay'])}
 
 
