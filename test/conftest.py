@@ -49,7 +49,9 @@ PLUMBING = frozenset({
     'test_flake8', 'test_pep257', 'test_nodes', 'test_shutdown', 'test_integration',
     'test_ros2_cli', 'test_command_mux', 'test_goal_semantics', 'test_message_kinds',
     'test_unclosed_bags', 'test_wire_format', 'test_cdr_decode', 'test_ros_lockstep',
-    'test_replay', 'test_evaluation_imports'})
+    'test_replay', 'test_evaluation_imports', 'test_layers', 'test_user_errors',
+    'test_bad_input_properties', 'test_repeated_names_and_dead_peers', 'test_run_outputs',
+    'test_trajectory_action', 'test_cluster', 'test_fleet_evaluation'})
 
 
 def pytest_collection_modifyitems(config, items):
