@@ -97,11 +97,8 @@ def cmd_run(args):
     if args.stop_after is not None:
         experiment = dataclasses.replace(experiment, stop_after=args.stop_after)
     study = study_module(experiment.study)
-    from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
-    try:
-        output = output_folder(args.output, experiment.name, overwrite=args.overwrite)
-    except OutputFolderError as exc:
-        print(f'flexarm: {exc}', file=sys.stderr)
+    output = _output_folder(args, experiment.name)
+    if output is None:
         return 2
     code = _prepare_outputs(None, [('--json', args.json)])
     if code:
@@ -142,7 +139,7 @@ def cmd_study(args):
     from flexarm_control.experiments.ros_run import RunError
     from flexarm_control.experiments.study import run_study
     study = study_module(args.study)
-    output = _cluster_output(args, f'study-{args.study}')
+    output = _output_folder(args, f'study-{args.study}')
     if output is None:
         return 2
     t0 = time.monotonic()
@@ -160,12 +157,13 @@ def cmd_study(args):
     return 1 if result.failures else 0
 
 
-def _cluster_output(args, stem):
-    """Check ``--cluster`` and return the output folder (None after a one-line error)."""
+def _output_folder(args, stem):
+    """Return the output folder (None after a one-line error); check ``--cluster`` too."""
     from flexarm_control.cluster import ClusterError, parse_cluster
     from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
     try:
-        parse_cluster(args.cluster)
+        if getattr(args, 'cluster', None) is not None:
+            parse_cluster(args.cluster)
         return output_folder(args.output, stem, overwrite=args.overwrite,
                              resume=getattr(args, 'resume', False))
     except (OutputFolderError, ClusterError) as exc:
@@ -175,7 +173,7 @@ def _cluster_output(args, stem):
 
 def cmd_sweep(args):
     from flexarm_control.experiments import sensitivity
-    output = _cluster_output(args, f'sweep-{args.sweep}')
+    output = _output_folder(args, f'sweep-{args.sweep}')
     if output is None:
         return 2
     t0 = time.monotonic()
@@ -223,16 +221,13 @@ def cmd_tune(args):
     if args.search == 'optuna':
         return cmd_tune_optuna(args)
     from flexarm_control.experiments import flywheel_tuning
-    from flexarm_control.experiments.output_folder import output_folder, OutputFolderError
     t0 = time.monotonic()
     if args.pd_scale != 1.0 and not args.dry_run:
         print('flexarm: --pd-scale is a sensitivity study; use it with --dry-run',
               file=sys.stderr)
         return 2
-    try:
-        output = output_folder(args.output, 'tuning-flywheel', overwrite=args.overwrite)
-    except OutputFolderError as exc:
-        print(f'flexarm: {exc}', file=sys.stderr)
+    output = _output_folder(args, 'tuning-flywheel')
+    if output is None:
         return 2
     flywheel_tuning.PD_SCALE = args.pd_scale
     try:
@@ -254,7 +249,7 @@ def cmd_tune_optuna(args):
         print('flexarm: --search optuna: tune flywheel --laws LAW.. with --objectives one or '
               f'two of {",".join(gain_search.OBJECTIVES)}', file=sys.stderr)
         return 2
-    output = _cluster_output(args, 'gain-search')
+    output = _output_folder(args, 'gain-search')
     if output is None:
         return 2
     t0 = time.monotonic()

@@ -72,7 +72,7 @@ def _actions(context):
                         overwrite=overwrite)
     except (OutputFolderError, RunError) as exc:
         # launch prints it in one line ("Caught exception in launch ...: <this>")
-        raise RuntimeError(str(exc).replace('--output', 'output:=')) from None
+        raise RuntimeError(str(exc)) from None
     print(f'[experiment.launch.py] output in {output}', flush=True)
     actions = []
     ends = None
