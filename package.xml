@@ -29,8 +29,10 @@
   <exec_depend>domain_coordinator</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <!-- dask, distributed (the cluster engine) and optuna (gain search) have no rosdep keys
-       for Jazzy's platforms: pip install -r requirements-extra.txt (pinned). -->
+       for Jazzy's platforms: pip install -r requirements-extra.txt (pinned). numba (the
+       compiled plant kernels) is optional: without it the same kernels run as Python. -->
   <exec_depend>control_msgs</exec_depend>
 
   <test_depend>ament_flake8</test_depend>

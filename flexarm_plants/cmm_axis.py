@@ -48,6 +48,7 @@ from typing import Tuple
 import numpy as np
 from scipy.linalg import expm
 
+from flexarm_plants.kernels import linear_zoh_step
 from flexarm_plants.plant_interface import (
     is_real_number, NoiseStream, param, Plant, PlantParams)
 
@@ -544,6 +545,8 @@ class CmmAxes(Plant):
             self._tacho[j, block] = model.tacho_row
             self._vel[j, block] = model.velocity_row
         self._ad, self._bd, self._ed = ad, bd, ed
+        # The three output rows of the state, as one matrix for the step kernel.
+        self._outputs = np.vstack((self._c, self._tacho, self._vel))
         self._r = motor_to_carriage(params)
 
     def reset(self, initial_position=(0.0, 0.0)):
@@ -569,13 +572,14 @@ class CmmAxes(Plant):
         self._noise_stream = NoiseStream(self._rng, 2)
         self._draw_noise()
 
-    def _set_x(self, x):
-        # The outputs are the same matrix products measure() and truth() made; made
-        # once per sample here.
+    def _set_x(self, x, outputs=None):
+        # The outputs (position, tacho, velocity per axis) are made once per sample here.
+        if outputs is None:
+            outputs = self._outputs @ x
         self._x = x
-        self._q = self._c @ x
-        self._tacho_x = self._tacho @ x
-        self._v = self._vel @ x
+        self._q = outputs[0:2]
+        self._tacho_x = outputs[2:4]
+        self._v = outputs[4:6]
 
     def _draw_noise(self):
         # Drawn once per sample so that measure() is a pure function of the state.
@@ -608,9 +612,10 @@ class CmmAxes(Plant):
 
     def _step(self, command):
         """Advance one sample with the voltages held (exact ZOH, gravity included)."""
-        u = np.array(command)
-        self._set_x(self._ad @ self._x + self._bd @ u + self._ed)
-        self._applied = u
+        u1, u2 = command
+        self._set_x(*linear_zoh_step(self._ad, self._bd, self._ed, self._x, u1, u2,
+                                     self._outputs))
+        self._applied = np.array(command)
         self._draw_noise()
 
     def sense(self):

@@ -40,6 +40,7 @@ import math
 
 import numpy as np
 
+from flexarm_plants.kernels import arm_substeps, constants
 from flexarm_plants.plant_interface import (
     is_real_number, NoiseStream, param, Plant, PlantParams, round_half_even)
 
@@ -200,6 +201,9 @@ class FlexibleArm(Plant):
         self._c_over_n = p.stiffness / p.gear_ratio
         self._mu = p.coulomb_torque if p.coulomb_friction else 0.0
         self._h = self._sample_time / p.integration_substeps
+        # In the order of kernels.ARM_CONSTANTS.
+        self._kernel_constants = constants((self._h, p.integration_substeps, self._w0sq,
+                                            self._inv_j, self._v, self._c_over_n, self._mu))
 
     # ------------------------------------------------------------------ state
     def reset(self, initial_position=(0.0,)):
@@ -284,81 +288,6 @@ class FlexibleArm(Plant):
                       + p.tip_inertia * self._wt ** 2 + p.stiffness * deflection ** 2)
 
     # --------------------------------------------------------------- physics
-    def _rk4(self, qm, wm, qt, wt, drive, h):
-        """One RK4 step of the linear dynamics with the constant motor torque ``drive``."""
-        w0sq, inv_j, v, cn = self._w0sq, self._inv_j, self._v, self._c_over_n
-        # Each stage's acceleration (drive - v wm - (c/n) d) / J, w0^2 d, d = qm - qt,
-        # written out (a call per stage costs more than its arithmetic).
-        half = 0.5 * h
-        d = qm - qt
-        am1, at1 = (drive - v * wm - cn * d) * inv_j, w0sq * d
-        qm2, wm2, qt2, wt2 = qm + half * wm, wm + half * am1, qt + half * wt, wt + half * at1
-        d = qm2 - qt2
-        am2, at2 = (drive - v * wm2 - cn * d) * inv_j, w0sq * d
-        qm3, wm3, qt3, wt3 = qm + half * wm2, wm + half * am2, qt + half * wt2, wt + half * at2
-        d = qm3 - qt3
-        am3, at3 = (drive - v * wm3 - cn * d) * inv_j, w0sq * d
-        qm4, wm4, qt4, wt4 = qm + h * wm3, wm + h * am3, qt + h * wt3, wt + h * at3
-        d = qm4 - qt4
-        am4, at4 = (drive - v * wm4 - cn * d) * inv_j, w0sq * d
-        sixth = h / 6.0
-        return (qm + sixth * (wm + 2.0 * wm2 + 2.0 * wm3 + wm4),
-                wm + sixth * (am1 + 2.0 * am2 + 2.0 * am3 + am4),
-                qt + sixth * (wt + 2.0 * wt2 + 2.0 * wt3 + wt4),
-                wt + sixth * (at1 + 2.0 * at2 + 2.0 * at3 + at4))
-
-    def _rk4_link(self, qm, qt, wt, h):
-        """One RK4 step of the link alone, the motor held at ``qm`` (stuck)."""
-        w0sq = self._w0sq
-        half = 0.5 * h
-        a1 = w0sq * (qm - qt)
-        qt2, wt2 = qt + half * wt, wt + half * a1
-        a2 = w0sq * (qm - qt2)
-        qt3, wt3 = qt + half * wt2, wt + half * a2
-        a3 = w0sq * (qm - qt3)
-        qt4, wt4 = qt + h * wt3, wt + h * a3
-        a4 = w0sq * (qm - qt4)
-        sixth = h / 6.0
-        return (qt + sixth * (wt + 2.0 * wt2 + 2.0 * wt3 + wt4),
-                wt + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
-
-    def _substep(self, drive, h, depth=0):
-        """Advance the state by ``h`` with the motor torque ``k u`` = ``drive`` held."""
-        mu = self._mu
-        qm, wm, qt, wt = self._qm, self._wm, self._qt, self._wt
-        if mu == 0.0:
-            self._qm, self._wm, self._qt, self._wt = self._rk4(qm, wm, qt, wt, drive, h)
-            return
-        if self._stuck:
-            net = drive - self._c_over_n * (qm - qt)
-            if abs(net) <= mu:
-                self._qt, self._wt = self._rk4_link(qm, qt, wt, h)
-                return
-            self._stuck = False  # break away in the direction of the net torque
-            self._direction = 1.0 if net > 0.0 else -1.0
-        direction = self._direction
-        qm1, wm1, qt1, wt1 = self._rk4(qm, wm, qt, wt, drive - mu * direction, h)
-        if wm1 * direction >= 0.0:
-            if wm1 != 0.0:
-                self._direction = 1.0 if wm1 > 0.0 else -1.0
-            self._qm, self._wm, self._qt, self._wt = qm1, wm1, qt1, wt1
-            return
-        # The velocity reverses within the substep: friction changes sign there. Integrate
-        # to the instant of zero velocity (linear interpolation), then stick or slip on.
-        fraction = min(max(wm / (wm - wm1), 0.0), 1.0)
-        qm, _, qt, wt = self._rk4(qm, wm, qt, wt, drive - mu * direction, fraction * h)
-        self._qm, self._wm, self._qt, self._wt = qm, 0.0, qt, wt
-        net = drive - self._c_over_n * (qm - qt)
-        if abs(net) <= mu:
-            self._stuck = True
-        else:
-            self._direction = 1.0 if net > 0.0 else -1.0
-        rest = (1.0 - fraction) * h
-        # After the switch the motor sticks or accelerates away from zero velocity, so the
-        # remainder has no second reversal; the depth guard only bounds rounding cases.
-        if rest > 0.0 and depth < 2:
-            self._substep(drive, rest, depth + 1)
-
     def saturate(self, command):
         """Return the command limited to +-``voltage_limit`` (V)."""
         limit = self._params.voltage_limit
@@ -367,18 +296,10 @@ class FlexibleArm(Plant):
     def _step(self, command):
         """Advance the arm by one sample with the (saturated) voltage held constant."""
         u = self.saturate(command[0])
-        drive = self._k * u
-        h = self._h
-        if self._mu == 0.0:
-            # Frictionless: the plain RK4 substeps, the state kept in locals.
-            rk4 = self._rk4
-            qm, wm, qt, wt = self._qm, self._wm, self._qt, self._wt
-            for _ in range(self._params.integration_substeps):
-                qm, wm, qt, wt = rk4(qm, wm, qt, wt, drive, h)
-            self._qm, self._wm, self._qt, self._wt = qm, wm, qt, wt
-        else:
-            for _ in range(self._params.integration_substeps):
-                self._substep(drive, h)
+        (self._qm, self._wm, self._qt, self._wt, self._stuck,
+         self._direction) = arm_substeps(self._qm, self._wm, self._qt, self._wt, self._stuck,
+                                         self._direction, self._k * u,
+                                         self._kernel_constants)
         self._applied = u
         self._draw_noise()
 

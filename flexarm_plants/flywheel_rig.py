@@ -23,6 +23,7 @@ import math
 import numpy as np
 import yaml
 
+from flexarm_plants.kernels import constants, flywheel_substeps
 from flexarm_plants.plant_interface import (
     NoiseStream, param, Plant, PlantParams, round_half_even, SensorReading)
 
@@ -194,6 +195,11 @@ class FlywheelRig(Plant):
         self._filter_gain = 1.0 - math.exp(
             -2.0 * math.pi * p.torque_filter_cutoff * self._sample_time)
         self._h = self._sample_time / p.integration_substeps
+        # In the order of kernels.FLYWHEEL_CONSTANTS.
+        self._kernel_constants = constants((
+            self._h, p.integration_substeps, self._spring_on, self._friction_on, self._r,
+            self._d, self._l0, -self._k, *self._inv_inertia, *self._tc, *self._ts_minus_tc,
+            *self._inv_vs, *self._b, self._inv_veps))
 
     # ------------------------------------------------------------------ state
     def reset(self, initial_position=(0.0, 0.0), initial_velocity=(0.0, 0.0)):
@@ -395,115 +401,8 @@ class FlywheelRig(Plant):
         """Advance the rig by one sample with the (limited) command held constant."""
         # Speed-dependent limit evaluated once at the start of the sample (ZOH).
         u1, u2 = self._limit_scalar(command, (self._v1, self._v2))
-        q1, q2, v1, v2 = self._q1, self._q2, self._v1, self._v2
-        h = self._h
-        half = 0.5 * h
-        h6 = h / 6.0
-        # RK4 with the acceleration of _acceleration written out in each of the four
-        # stages: the same operations in the same order (bit-identical), without the
-        # calls, which cost more than the arithmetic. With s = -k (l - l0) / l:
-        # tau1 = s (d r sin q1 + r^2 sin(q1 - q2)), tau2 = s (-d r sin q2 - r^2 sin(..)).
-        spring, friction = self._spring_on, self._friction_on
-        sin, cos, sqrt, exp, tanh = math.sin, math.cos, math.sqrt, math.exp, math.tanh
-        r, d, l0, mk = self._r, self._d, self._l0, -self._k
-        dr, mdr, rr = d * r, -d * r, r * r
-        ia1, ia2 = self._inv_inertia
-        tc1, tc2 = self._tc
-        sc1, sc2 = self._ts_minus_tc
-        ivs1, ivs2 = self._inv_vs
-        b1, b2 = self._b
-        iveps = self._inv_veps
-        for _ in range(self._params.integration_substeps):
-            # stage 1: the acceleration at (q1, q2, v1, v2)
-            a1, a2 = u1, u2
-            if spring:
-                s1 = sin(q1)
-                c1 = cos(q1)
-                s2 = sin(q2)
-                c2 = cos(q2)
-                dx = d + r * (c2 - c1)
-                dy = r * (s2 - s1)
-                length = sqrt(dx * dx + dy * dy)
-                scale = mk * (length - l0) / length
-                s12 = sin(q1 - q2)
-                a1 += scale * (dr * s1 + rr * s12)
-                a2 += scale * (mdr * s2 - rr * s12)
-            if friction:
-                x = v1 * ivs1
-                a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1 * iveps) + b1 * v1
-                x = v2 * ivs2
-                a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2 * iveps) + b2 * v2
-            a1_1, a2_1 = a1 * ia1, a2 * ia2
-            q1b, q2b = q1 + half * v1, q2 + half * v2
-            v1b, v2b = v1 + half * a1_1, v2 + half * a2_1
-            # stage 2: the acceleration at (q1b, q2b, v1b, v2b)
-            a1, a2 = u1, u2
-            if spring:
-                s1 = sin(q1b)
-                c1 = cos(q1b)
-                s2 = sin(q2b)
-                c2 = cos(q2b)
-                dx = d + r * (c2 - c1)
-                dy = r * (s2 - s1)
-                length = sqrt(dx * dx + dy * dy)
-                scale = mk * (length - l0) / length
-                s12 = sin(q1b - q2b)
-                a1 += scale * (dr * s1 + rr * s12)
-                a2 += scale * (mdr * s2 - rr * s12)
-            if friction:
-                x = v1b * ivs1
-                a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1b * iveps) + b1 * v1b
-                x = v2b * ivs2
-                a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2b * iveps) + b2 * v2b
-            a1_2, a2_2 = a1 * ia1, a2 * ia2
-            q1c, q2c = q1 + half * v1b, q2 + half * v2b
-            v1c, v2c = v1 + half * a1_2, v2 + half * a2_2
-            # stage 3: the acceleration at (q1c, q2c, v1c, v2c)
-            a1, a2 = u1, u2
-            if spring:
-                s1 = sin(q1c)
-                c1 = cos(q1c)
-                s2 = sin(q2c)
-                c2 = cos(q2c)
-                dx = d + r * (c2 - c1)
-                dy = r * (s2 - s1)
-                length = sqrt(dx * dx + dy * dy)
-                scale = mk * (length - l0) / length
-                s12 = sin(q1c - q2c)
-                a1 += scale * (dr * s1 + rr * s12)
-                a2 += scale * (mdr * s2 - rr * s12)
-            if friction:
-                x = v1c * ivs1
-                a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1c * iveps) + b1 * v1c
-                x = v2c * ivs2
-                a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2c * iveps) + b2 * v2c
-            a1_3, a2_3 = a1 * ia1, a2 * ia2
-            q1d, q2d = q1 + h * v1c, q2 + h * v2c
-            v1d, v2d = v1 + h * a1_3, v2 + h * a2_3
-            # stage 4: the acceleration at (q1d, q2d, v1d, v2d)
-            a1, a2 = u1, u2
-            if spring:
-                s1 = sin(q1d)
-                c1 = cos(q1d)
-                s2 = sin(q2d)
-                c2 = cos(q2d)
-                dx = d + r * (c2 - c1)
-                dy = r * (s2 - s1)
-                length = sqrt(dx * dx + dy * dy)
-                scale = mk * (length - l0) / length
-                s12 = sin(q1d - q2d)
-                a1 += scale * (dr * s1 + rr * s12)
-                a2 += scale * (mdr * s2 - rr * s12)
-            if friction:
-                x = v1d * ivs1
-                a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1d * iveps) + b1 * v1d
-                x = v2d * ivs2
-                a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2d * iveps) + b2 * v2d
-            a1_4, a2_4 = a1 * ia1, a2 * ia2
-            q1 += h6 * (v1 + 2.0 * v1b + 2.0 * v1c + v1d)
-            q2 += h6 * (v2 + 2.0 * v2b + 2.0 * v2c + v2d)
-            v1 += h6 * (a1_1 + 2.0 * a1_2 + 2.0 * a1_3 + a1_4)
-            v2 += h6 * (a2_1 + 2.0 * a2_2 + 2.0 * a2_3 + a2_4)
+        q1, q2, v1, v2 = flywheel_substeps(self._q1, self._q2, self._v1, self._v2, u1, u2,
+                                           self._kernel_constants)
         self._q1, self._q2, self._v1, self._v2 = q1, q2, v1, v2
         self._applied = (u1, u2)
         # Exact discretization of the first-order test-point low-pass (input held).

@@ -1,12 +1,14 @@
 """
-The optimised plain loop and plants equal, bit for bit, the pre-optimisation ones.
+The optimised plain loop and plants compute what the pre-optimisation ones did.
 
 The baseline is the code of :data:`benchmarks._baseline.BASELINE_COMMIT` (the commit before
 the plain-loop speed work), checked out from git history into a temporary worktree and run
 in a child process (``benchmarks/_baseline.py``), so old and new modules never share one
-interpreter. Both are computed here, in the same test run, on this machine, with the same
-Python, numpy and libm: the tolerance is zero (equal bits, the sign of zero included),
-because any difference is then a change of the arithmetic, not of the machine.
+interpreter. Both run here, on this machine, with the same Python, numpy and libm; what
+differs is the arithmetic's order (the plant kernels, compiled with numba, sum a matrix
+product in index order where the old plants called BLAS). So the records must agree to
+the tolerance of a change of rounding (:mod:`same_computation`): 1e-9 of each signal's
+magnitude, 2e-2 where Coulomb friction switches stick and slip on a rounding.
 
 Without git history (a source tarball, a shallow clone) these tests skip, saying so; the
 study numbers (``test/test_study_numbers.py``) then still guard every study's plain-loop
@@ -18,13 +20,13 @@ import os
 import sys
 
 import numpy as np
-from numpy.testing import assert_array_equal
 import pytest
 
 from flexarm_control.experiments import get_experiment, runner
 from flexarm_plants.cmm_axis import CmmAxes, CmmAxesParams
 from flexarm_plants.flexible_arm import FlexibleArm, FlexibleArmParams
 from flexarm_plants.flywheel_rig import FlywheelRig, FlywheelRigParams
+from same_computation import assert_same_computation, COULOMB_RTOL, RTOL
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                 'benchmarks'))
@@ -44,39 +46,33 @@ def baseline():
         yield stack.enter_context(BaselineProcess(tree))
 
 
-def _assert_bit_equal(a, b, label):
-    assert (a is None) == (b is None), label
-    if a is not None:
-        a, b = np.asarray(a), np.asarray(b)
-        assert_array_equal(a, b, err_msg=label)
-        assert_array_equal(np.signbit(a), np.signbit(b), err_msg=f'{label} (sign of zero)')
-
-
 @pytest.mark.parametrize('name', [
     'flywheel-pid-point-to-point-coupled', 'flywheel-dic-circle-uncoupled-fc',
     'flywheel-ddic-point-to-point-uncoupled', 'flywheel-tarokh-circle-coupled',
     'arm-gpi-omega1x-coulomb', 'arm-integral-omega1.3x-frictionless',
     'cmm-flexible-ptc-93.8', 'cmm-rigid-pi-93.8', 'cmm-flexible-ptc-93.8-sat10'])
 @pytest.mark.parametrize('delay', [0, 1])
-def test_the_loop_reproduces_the_reference_loop_bit_for_bit(baseline, name, delay):
+def test_the_loop_reproduces_the_reference_loop(baseline, name, delay):
     new = runner.run_plain_loop(get_experiment(name), command_delay_samples=delay)
     old = baseline.loop(name, command_delay_samples=delay)
+    rtol = COULOMB_RTOL if name.endswith('-coulomb') else RTOL
     for field in LOOP_FIELDS:
-        _assert_bit_equal(getattr(new, field), old[field], field)
+        assert_same_computation(getattr(new, field), old[field], field, rtol)
     assert list(new.joint_names) == old['joint_names']
     assert (None if new.truth_names is None else list(new.truth_names)) == old['truth_names']
 
 
-def _compare_plants(new, old, commands):
-    """Step the current plant as the baseline one was stepped; every record equal."""
+def _compare_plants(new, old, commands, rtol=RTOL):
+    """Step the current plant as the baseline one was stepped; every record agrees."""
     for k, command in enumerate(commands):
         m_new, t_new = new.measure(), new.truth()
         for field in ('position', 'velocity', 'effort', 'coupling_torque'):
-            _assert_bit_equal(getattr(m_new, field), None if f'measure_{field}' not in old
-                              else old[f'measure_{field}'][k], f'{k} {field}')
+            assert_same_computation(getattr(m_new, field), None if f'measure_{field}' not in old
+                                    else old[f'measure_{field}'][k], f'{k} {field}', rtol)
         assert list(t_new.names) == old['truth_names']
         for field in ('position', 'velocity', 'effort'):
-            _assert_bit_equal(getattr(t_new, field), old[f'truth_{field}'][k], f'{k} {field}')
+            assert_same_computation(getattr(t_new, field), old[f'truth_{field}'][k],
+                                    f'{k} {field}', rtol)
         new.step(command)
     assert new.time == old['time']
 
@@ -99,8 +95,10 @@ def test_flexible_arm_steps_as_before(baseline, options):
     commands = rng.uniform(-2.5, 2.5, size=(1500, 1))
     commands[200:500] = 0.01  # inside the friction dead band: stick and slip
     args = [(0.2,)]
+    rtol = RTOL if options.get('coulomb_friction') is False else COULOMB_RTOL
     _compare_plants(FlexibleArm(FlexibleArmParams(**options), 1e-3, *args),
-                    baseline.plant('flexible_arm', options, 1e-3, args, commands), commands)
+                    baseline.plant('flexible_arm', options, 1e-3, args, commands), commands,
+                    rtol)
 
 
 @pytest.mark.parametrize('options', [{}, {'drive': 'flexible'},

@@ -16,9 +16,12 @@ Two spreads are measured, each the largest deviation from the recorded value:
     (``NPY_DISABLE_CPU_FEATURES``, each dispatch target found above the build's baseline).
     ``test_study_numbers.py`` compares the pipeline with the old one on these samples.
 ``simulation``
-    Fresh plain-loop runs with the dispatch lowered the same way, and with the initial
+    Fresh plain-loop runs with the dispatch lowered the same way, with the initial
     joint positions moved by +-1 ulp at unit scale (``np.spacing(max(|q0|, 1))``: a
-    last-bit difference anywhere in the state). The fresh-run regression test uses these.
+    last-bit difference anywhere in the state), and with the linear plants' matrix
+    products summed by numpy's BLAS instead of the compiled kernel's index order (what
+    another BLAS or CPU does to every sample, not only the first). The fresh-run
+    regression test uses these.
 
 Usage, from the repository root in the environment (``source scripts/setup_env.sh``)::
 
@@ -140,6 +143,23 @@ def simulation_entry(experiment):
                                                          run_plain_loop(experiment)))
 
 
+def blas_order_zoh_step(ad, bd, ed, x, u1, u2, outputs):
+    """Return :func:`flexarm_plants.kernels.linear_zoh_step`'s result, summed by BLAS."""
+    state = ad @ x + bd @ np.array((u1, u2)) + ed
+    return state, outputs @ state
+
+
+def blas_order_entry(experiment):
+    """Return a fresh run's metrics with the linear plants' products summed by BLAS."""
+    from flexarm_plants import cmm_axis
+    kernel = cmm_axis.linear_zoh_step
+    cmm_axis.linear_zoh_step = blas_order_zoh_step
+    try:
+        return simulation_entry(experiment)
+    finally:
+        cmm_axis.linear_zoh_step = kernel
+
+
 def worker(path, ulp):
     """Measure under this process's dispatch: stored samples evaluated, fresh runs."""
     out = {'simd': simd_dispatch(), 'evaluation': {}, 'simulation': {}}
@@ -153,6 +173,7 @@ def worker(path, ulp):
                 for sign in (+1, -1):
                     out['simulation'][name][f'ulp{sign:+d}'] = simulation_entry(
                         perturbed(experiment, sign))
+                out['simulation'][name]['blas'] = blas_order_entry(experiment)
             print(f'  {name} done', flush=True)
     with open(path, 'w', encoding='utf-8') as stream:
         json.dump(out, stream)
@@ -241,7 +262,8 @@ def main(argv=None):
             'evaluation': [f'stored samples, NPY_DISABLE_CPU_FEATURES={d!r} (found: '
                            f'{r["simd"]["found"]})' for d, r in runs],
             'simulation': [f'fresh run, NPY_DISABLE_CPU_FEATURES={d!r}' for d, _ in runs]
-            + ['fresh run, initial joint positions +1 ulp', 'the same, -1 ulp']},
+            + ['fresh run, initial joint positions +1 ulp', 'the same, -1 ulp',
+               "fresh run, the linear plants' matrix products summed by BLAS"]},
         'experiments': {}}
     for name in sorted(expected):
         evaluation = {}
@@ -249,7 +271,7 @@ def main(argv=None):
             evaluation[entry] = stated(numbers, spreads(
                 numbers, [r['evaluation'][name][entry] for _, r in runs]))
         sims = [r['simulation'][name]['dispatch'] for _, r in runs]
-        sims += [runs[0][1]['simulation'][name][f'ulp{s}'] for s in ('+1', '-1')]
+        sims += [runs[0][1]['simulation'][name][key] for key in ('ulp+1', 'ulp-1', 'blas')]
         simulation = stated(expected[name]['plain'], spreads(expected[name]['plain'], sims))
         document['experiments'][name] = {'evaluation': evaluation, 'simulation': simulation}
         relative = max(s['spread'] / max(abs(s['value']), 1e-300)

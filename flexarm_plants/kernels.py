@@ -1,0 +1,381 @@
+"""
+The plants' inner loops, compiled with numba where it is installed.
+
+Each kernel is a plain Python function of floats and one constants vector, written so that
+numba can compile it (``njit``, no fast-math: the same IEEE operations in the same order,
+so a compiled kernel gives the Python function's results bit for bit on one machine, the
+libm of both being the system's). The plant models call the kernels; every loop that steps
+a plant (the plain loop, lockstep and real time, through the simulator node) therefore
+steps the same backend in one process, and lockstep stays equal to the plain loop exactly.
+
+The backend is chosen once per process by ``FLEXARM_PLANT_BACKEND``:
+
+``auto`` (default)
+    numba if it imports, else plain Python.
+``numba``
+    numba, or ImportError.
+``python``
+    plain Python (the reference the compiled kernels are tested against).
+
+Compiled code is cached on disk (numba's ``cache=True``: ``__pycache__`` beside this file,
+or numba's user cache directory where the package is read-only), so a process pays the
+compilation only the first time a kernel's source changes.
+"""
+
+import math
+import os
+
+import numpy as np
+
+__all__ = ['BACKEND', 'constants', 'flywheel_substeps', 'arm_substeps', 'linear_zoh_step']
+
+
+def _choose_backend():
+    wanted = os.environ.get('FLEXARM_PLANT_BACKEND', 'auto').strip().lower() or 'auto'
+    if wanted not in ('auto', 'numba', 'python'):
+        raise ValueError('FLEXARM_PLANT_BACKEND must be auto, numba or python '
+                         f'(got {wanted!r})')
+    if wanted == 'python':
+        return 'python', None
+    try:
+        import numba
+    except ImportError:
+        if wanted == 'numba':
+            raise
+        return 'python', None
+    return 'numba', numba
+
+
+#: The backend of this process: ``'numba'`` or ``'python'``.
+BACKEND, _numba = _choose_backend()
+
+
+def _kernel(fn):
+    if _numba is None:
+        return fn
+    return _numba.njit(cache=True, nogil=True)(fn)
+
+
+def constants(values):
+    """
+    Pack a kernel's constants the way the backend passes them fastest.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The kernel's constants, in the order its ``*_CONSTANTS`` tuple names them.
+
+    Returns
+    -------
+    numpy.ndarray or tuple
+        A float64 array for numba (one typed argument), a tuple of floats for Python
+        (indexing a tuple is cheaper than a numpy array there).
+
+    """
+    values = [float(v) for v in values]
+    return np.array(values) if _numba is not None else tuple(values)
+
+
+# ------------------------------------------------------------------ flywheel rig
+#: Index of each constant in the flywheel kernel's vector.
+FLYWHEEL_CONSTANTS = ('h', 'substeps', 'spring', 'friction', 'r', 'd', 'l0', 'minus_k',
+                      'inv_inertia1', 'inv_inertia2', 'coulomb1', 'coulomb2',
+                      'static_minus_coulomb1', 'static_minus_coulomb2', 'inv_stribeck1',
+                      'inv_stribeck2', 'viscous1', 'viscous2', 'inv_smoothing')
+
+
+@_kernel
+def flywheel_substeps(q1, q2, v1, v2, u1, u2, c):
+    """
+    Advance the two flywheels by one sample: RK4 substeps with the torques held.
+
+    Parameters
+    ----------
+    q1, q2, v1, v2 : float
+        Angles (rad) and velocities (rad/s).
+    u1, u2 : float
+        Applied torques (N m), held over the sample.
+    c : constants
+        :data:`FLYWHEEL_CONSTANTS`, packed by :func:`constants`.
+
+    Returns
+    -------
+    tuple of float
+        ``(q1, q2, v1, v2)`` at the end of the sample.
+
+    """
+    h = c[0]
+    substeps = int(c[1])
+    spring = c[2] != 0.0
+    friction = c[3] != 0.0
+    r, d, l0, mk = c[4], c[5], c[6], c[7]
+    ia1, ia2 = c[8], c[9]
+    tc1, tc2 = c[10], c[11]
+    sc1, sc2 = c[12], c[13]
+    ivs1, ivs2 = c[14], c[15]
+    b1, b2 = c[16], c[17]
+    iveps = c[18]
+    half = 0.5 * h
+    h6 = h / 6.0
+    dr, mdr, rr = d * r, -d * r, r * r
+    sin, cos, sqrt, exp, tanh = math.sin, math.cos, math.sqrt, math.exp, math.tanh
+    # RK4 with each stage's acceleration written out: with s = -k (l - l0) / l,
+    # tau1 = s (d r sin q1 + r^2 sin(q1 - q2)), tau2 = s (-d r sin q2 - r^2 sin(q1 - q2)),
+    # friction g(v) = (Tc + (Ts - Tc) exp(-(v/vs)^2)) tanh(v/veps) + b v.
+    for _ in range(substeps):
+        # stage 1: the acceleration at (q1, q2, v1, v2)
+        a1, a2 = u1, u2
+        if spring:
+            s1 = sin(q1)
+            c1 = cos(q1)
+            s2 = sin(q2)
+            c2 = cos(q2)
+            dx = d + r * (c2 - c1)
+            dy = r * (s2 - s1)
+            length = sqrt(dx * dx + dy * dy)
+            scale = mk * (length - l0) / length
+            s12 = sin(q1 - q2)
+            a1 += scale * (dr * s1 + rr * s12)
+            a2 += scale * (mdr * s2 - rr * s12)
+        if friction:
+            x = v1 * ivs1
+            a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1 * iveps) + b1 * v1
+            x = v2 * ivs2
+            a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2 * iveps) + b2 * v2
+        a1_1, a2_1 = a1 * ia1, a2 * ia2
+        q1b, q2b = q1 + half * v1, q2 + half * v2
+        v1b, v2b = v1 + half * a1_1, v2 + half * a2_1
+        # stage 2: the acceleration at (q1b, q2b, v1b, v2b)
+        a1, a2 = u1, u2
+        if spring:
+            s1 = sin(q1b)
+            c1 = cos(q1b)
+            s2 = sin(q2b)
+            c2 = cos(q2b)
+            dx = d + r * (c2 - c1)
+            dy = r * (s2 - s1)
+            length = sqrt(dx * dx + dy * dy)
+            scale = mk * (length - l0) / length
+            s12 = sin(q1b - q2b)
+            a1 += scale * (dr * s1 + rr * s12)
+            a2 += scale * (mdr * s2 - rr * s12)
+        if friction:
+            x = v1b * ivs1
+            a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1b * iveps) + b1 * v1b
+            x = v2b * ivs2
+            a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2b * iveps) + b2 * v2b
+        a1_2, a2_2 = a1 * ia1, a2 * ia2
+        q1c, q2c = q1 + half * v1b, q2 + half * v2b
+        v1c, v2c = v1 + half * a1_2, v2 + half * a2_2
+        # stage 3: the acceleration at (q1c, q2c, v1c, v2c)
+        a1, a2 = u1, u2
+        if spring:
+            s1 = sin(q1c)
+            c1 = cos(q1c)
+            s2 = sin(q2c)
+            c2 = cos(q2c)
+            dx = d + r * (c2 - c1)
+            dy = r * (s2 - s1)
+            length = sqrt(dx * dx + dy * dy)
+            scale = mk * (length - l0) / length
+            s12 = sin(q1c - q2c)
+            a1 += scale * (dr * s1 + rr * s12)
+            a2 += scale * (mdr * s2 - rr * s12)
+        if friction:
+            x = v1c * ivs1
+            a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1c * iveps) + b1 * v1c
+            x = v2c * ivs2
+            a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2c * iveps) + b2 * v2c
+        a1_3, a2_3 = a1 * ia1, a2 * ia2
+        q1d, q2d = q1 + h * v1c, q2 + h * v2c
+        v1d, v2d = v1 + h * a1_3, v2 + h * a2_3
+        # stage 4: the acceleration at (q1d, q2d, v1d, v2d)
+        a1, a2 = u1, u2
+        if spring:
+            s1 = sin(q1d)
+            c1 = cos(q1d)
+            s2 = sin(q2d)
+            c2 = cos(q2d)
+            dx = d + r * (c2 - c1)
+            dy = r * (s2 - s1)
+            length = sqrt(dx * dx + dy * dy)
+            scale = mk * (length - l0) / length
+            s12 = sin(q1d - q2d)
+            a1 += scale * (dr * s1 + rr * s12)
+            a2 += scale * (mdr * s2 - rr * s12)
+        if friction:
+            x = v1d * ivs1
+            a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1d * iveps) + b1 * v1d
+            x = v2d * ivs2
+            a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2d * iveps) + b2 * v2d
+        a1_4, a2_4 = a1 * ia1, a2 * ia2
+        q1 += h6 * (v1 + 2.0 * v1b + 2.0 * v1c + v1d)
+        q2 += h6 * (v2 + 2.0 * v2b + 2.0 * v2c + v2d)
+        v1 += h6 * (a1_1 + 2.0 * a1_2 + 2.0 * a1_3 + a1_4)
+        v2 += h6 * (a2_1 + 2.0 * a2_2 + 2.0 * a2_3 + a2_4)
+    return q1, q2, v1, v2
+
+
+# ---------------------------------------------------------------- flexible arm
+#: Index of each constant in the flexible-arm kernel's vector.
+ARM_CONSTANTS = ('h', 'substeps', 'w0_squared', 'inv_motor_inertia', 'viscous',
+                 'stiffness_over_ratio', 'coulomb')
+
+
+@_kernel
+def _arm_rk4(qm, wm, qt, wt, drive, h, w0sq, inv_j, v, cn):
+    """One RK4 step of the linear arm with the constant motor torque ``drive``."""
+    # Each stage's acceleration (drive - v wm - (c/n) d) / J, w0^2 d, d = qm - qt.
+    half = 0.5 * h
+    d = qm - qt
+    am1, at1 = (drive - v * wm - cn * d) * inv_j, w0sq * d
+    qm2, wm2, qt2, wt2 = qm + half * wm, wm + half * am1, qt + half * wt, wt + half * at1
+    d = qm2 - qt2
+    am2, at2 = (drive - v * wm2 - cn * d) * inv_j, w0sq * d
+    qm3, wm3, qt3, wt3 = qm + half * wm2, wm + half * am2, qt + half * wt2, wt + half * at2
+    d = qm3 - qt3
+    am3, at3 = (drive - v * wm3 - cn * d) * inv_j, w0sq * d
+    qm4, wm4, qt4, wt4 = qm + h * wm3, wm + h * am3, qt + h * wt3, wt + h * at3
+    d = qm4 - qt4
+    am4, at4 = (drive - v * wm4 - cn * d) * inv_j, w0sq * d
+    sixth = h / 6.0
+    return (qm + sixth * (wm + 2.0 * wm2 + 2.0 * wm3 + wm4),
+            wm + sixth * (am1 + 2.0 * am2 + 2.0 * am3 + am4),
+            qt + sixth * (wt + 2.0 * wt2 + 2.0 * wt3 + wt4),
+            wt + sixth * (at1 + 2.0 * at2 + 2.0 * at3 + at4))
+
+
+@_kernel
+def _arm_rk4_link(qm, qt, wt, h, w0sq):
+    """One RK4 step of the link alone, the motor held at ``qm`` (stuck)."""
+    half = 0.5 * h
+    a1 = w0sq * (qm - qt)
+    qt2, wt2 = qt + half * wt, wt + half * a1
+    a2 = w0sq * (qm - qt2)
+    qt3, wt3 = qt + half * wt2, wt + half * a2
+    a3 = w0sq * (qm - qt3)
+    qt4, wt4 = qt + h * wt3, wt + h * a3
+    a4 = w0sq * (qm - qt4)
+    sixth = h / 6.0
+    return (qt + sixth * (wt + 2.0 * wt2 + 2.0 * wt3 + wt4),
+            wt + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
+
+
+@_kernel
+def arm_substeps(qm, wm, qt, wt, stuck, direction, drive, c):
+    """
+    Advance the flexible arm by one sample with the motor torque ``drive`` held.
+
+    With Coulomb friction ``mu`` the motor sticks while the net torque is within
+    ``+-mu``; a substep in which the motor velocity reverses is split at the (linearly
+    interpolated) instant of zero velocity, where the motor sticks or slips on.
+
+    Parameters
+    ----------
+    qm, wm, qt, wt : float
+        Motor and tip angle (rad) and velocity (rad/s).
+    stuck : bool
+        Whether static friction holds the motor.
+    direction : float
+        +1 or -1: the sign of the friction's last motion.
+    drive : float
+        Motor torque ``k u`` (N m).
+    c : constants
+        :data:`ARM_CONSTANTS`, packed by :func:`constants`.
+
+    Returns
+    -------
+    tuple
+        ``(qm, wm, qt, wt, stuck, direction)`` at the end of the sample.
+
+    """
+    h_sub = c[0]
+    substeps = int(c[1])
+    w0sq, inv_j, v, cn, mu = c[2], c[3], c[4], c[5], c[6]
+    for _ in range(substeps):
+        if mu == 0.0:
+            qm, wm, qt, wt = _arm_rk4(qm, wm, qt, wt, drive, h_sub, w0sq, inv_j, v, cn)
+            continue
+        h = h_sub
+        depth = 0
+        while True:
+            if stuck:
+                net = drive - cn * (qm - qt)
+                if abs(net) <= mu:
+                    qt, wt = _arm_rk4_link(qm, qt, wt, h, w0sq)
+                    break
+                stuck = False  # break away in the direction of the net torque
+                direction = 1.0 if net > 0.0 else -1.0
+            qm1, wm1, qt1, wt1 = _arm_rk4(qm, wm, qt, wt, drive - mu * direction, h,
+                                          w0sq, inv_j, v, cn)
+            if wm1 * direction >= 0.0:
+                if wm1 != 0.0:
+                    direction = 1.0 if wm1 > 0.0 else -1.0
+                qm, wm, qt, wt = qm1, wm1, qt1, wt1
+                break
+            # The velocity reverses within the substep: friction changes sign there.
+            # Integrate to the instant of zero velocity, then stick or slip on.
+            fraction = min(max(wm / (wm - wm1), 0.0), 1.0)
+            qm, _, qt, wt = _arm_rk4(qm, wm, qt, wt, drive - mu * direction,
+                                     fraction * h, w0sq, inv_j, v, cn)
+            wm = 0.0
+            net = drive - cn * (qm - qt)
+            if abs(net) <= mu:
+                stuck = True
+            else:
+                direction = 1.0 if net > 0.0 else -1.0
+            rest = (1.0 - fraction) * h
+            # After the switch the motor sticks or accelerates away from zero velocity,
+            # so the remainder has no second reversal; the depth bound only guards
+            # rounding cases.
+            if not (rest > 0.0 and depth < 2):
+                break
+            h = rest
+            depth += 1
+    return qm, wm, qt, wt, stuck, direction
+
+
+# -------------------------------------------------------------------- cmm axes
+@_kernel
+def linear_zoh_step(ad, bd, ed, x, u1, u2, outputs):
+    """
+    Return ``ad @ x + bd @ (u1, u2) + ed`` and ``outputs @`` that state.
+
+    The sums run in index order (a fixed order on every CPU, unlike BLAS).
+
+    Parameters
+    ----------
+    ad : numpy.ndarray
+        (n, n) state transition over one sample.
+    bd : numpy.ndarray
+        (n, 2) input matrix of the two held inputs.
+    ed : numpy.ndarray
+        (n,) constant input (gravity).
+    x : numpy.ndarray
+        (n,) state.
+    u1, u2 : float
+        The held inputs.
+    outputs : numpy.ndarray
+        (m, n) output rows.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The next state (n,) and its outputs (m,).
+
+    """
+    n = x.shape[0]
+    nxt = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += ad[i, j] * x[j]
+        nxt[i] = acc + (bd[i, 0] * u1 + bd[i, 1] * u2) + ed[i]
+    m = outputs.shape[0]
+    y = np.empty(m)
+    for i in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += outputs[i, j] * nxt[j]
+        y[i] = acc
+    return nxt, y
