@@ -547,6 +547,8 @@ class CmmAxes(Plant):
         self._ad, self._bd, self._ed = ad, bd, ed
         # The three output rows of the state, as one matrix for the step kernel.
         self._outputs = np.vstack((self._c, self._tacho, self._vel))
+        # Load (or compile) the kernel now, not at the first sample of a real-time run.
+        linear_zoh_step(ad, bd, ed, np.zeros(2 * n), 0.0, 0.0, self._outputs)
         self._r = motor_to_carriage(params)
 
     def reset(self, initial_position=(0.0, 0.0)):

@@ -395,6 +395,28 @@ class Plant:
         raise NotImplementedError
 
 
+def sample_accessors(plant):
+    """
+    Return ``(sense, true_values, truth_names)`` of a plant: its records without arrays.
+
+    A :class:`Plant` gives its values directly (tuples or arrays, whatever its ``sense``
+    returns); any other plant offering ``measure()`` and ``truth()`` is read through them.
+    """
+    if isinstance(plant, Plant):
+        return (plant.sense, plant.true_values,
+                tuple(plant.truth_names or plant.joint_names))
+
+    def sense():
+        m = plant.measure()
+        return m.position, m.velocity, m.effort, m.coupling_torque
+
+    def true_values():
+        t = plant.truth()
+        return t.position, t.velocity, t.effort
+
+    return sense, true_values, tuple(plant.truth().names)
+
+
 def round_half_even(x):
     """Return ``float(numpy.round(x))`` for a float, without numpy (the sign of 0 kept)."""
     if not math.isfinite(x):

@@ -26,7 +26,7 @@ from flexarm_control.evaluation.recording import Recording
 from flexarm_control.timing import (
     sample_stamp, sample_time_ns, seconds_to_stamp, stamp_to_seconds)
 from flexarm_control.trajectories import SampledTrajectory
-from flexarm_plants.plant_interface import get_plant, params_from_dict, Plant
+from flexarm_plants.plant_interface import get_plant, params_from_dict, sample_accessors
 
 SIMULATOR_NODE = 'plant_simulator'
 
@@ -239,28 +239,6 @@ def controller_laws(parameters, joint_names, sample_time):
     return [by_joint[j] for j in joint_names]
 
 
-def _sample_accessors(plant):
-    """
-    Return ``(sense, true_values, truth_names)`` of a plant.
-
-    A :class:`~flexarm_plants.plant_interface.Plant` gives its values directly; any other
-    plant offering ``measure()`` and ``truth()`` is read through them.
-    """
-    if isinstance(plant, Plant):
-        return (plant.sense, plant.true_values,
-                tuple(plant.truth_names or plant.joint_names))
-
-    def sense():
-        m = plant.measure()
-        return m.position, m.velocity, m.effort, m.coupling_torque
-
-    def true_values():
-        t = plant.truth()
-        return t.position, t.velocity, t.effort
-
-    return sense, true_values, tuple(plant.truth().names)
-
-
 def delay_schedule(samples, joints, command_delay_samples):
     """
     Return the applied-command schedule of a constant computation delay.
@@ -367,7 +345,7 @@ def run_plain_loop(experiment, progress=None, command_delay_samples=0, command_s
     n = sample_count(experiment, traj, ts)
     ts_ns = sample_time_ns(ts)
     nj = len(joint_names)
-    sense, true_values, truth_names = _sample_accessors(plant)
+    sense, true_values, truth_names = sample_accessors(plant)
     replay = None
     if applied_efforts is not None:
         replay = _checked_efforts(applied_efforts, n, nj)

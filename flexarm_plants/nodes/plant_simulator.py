@@ -60,7 +60,7 @@ from flexarm_control.timing import sample_stamp, sample_time_ns, stamp_to_ns
 from flexarm_control.user_errors import describe_os_error
 from flexarm_msgs.msg import CouplingTorque, JointCommand
 from flexarm_plants.command_input import CommandInput, NONE
-from flexarm_plants.plant_interface import get_plant, PLANTS
+from flexarm_plants.plant_interface import get_plant, PLANTS, sample_accessors
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Float64MultiArray
@@ -367,8 +367,9 @@ class PlantSimulatorNode(Node):
         self._true_pub = GuardedPublisher(
             self, self.create_publisher(JointState, '~/true_state', data), lossless)
         self._coupling_pub = None
-        meas = self.plant.measure()
-        if meas.coupling_torque is not None:
+        # The records without arrays: the per-sample path packs them straight into CDR.
+        self._sense, self._true_values, truth_names = sample_accessors(self.plant)
+        if self._sense()[3] is not None:
             self._coupling_pub = GuardedPublisher(
                 self, self.create_publisher(CouplingTorque, coupling_topic, data), lossless)
         self._clock_pub = GuardedPublisher(
@@ -376,7 +377,7 @@ class PlantSimulatorNode(Node):
         self._subscribe_commands(command_interface, command_topic, command_joints)
         # Everything before the arrays is encoded once.
         self._js_encoder = JointStateEncoder(self.joint_names)
-        self._truth_encoder = JointStateEncoder(self.plant.truth().names)
+        self._truth_encoder = JointStateEncoder(truth_names)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = 0.05 if realtime else min(0.01, self.command_timeout / 5.0)
         self._timer = self.create_timer(period, self._on_timer, clock=steady)
@@ -395,25 +396,20 @@ class PlantSimulatorNode(Node):
     def _publish_sample(self):
         # Encoded straight to CDR bytes (wire_format): what rclpy would send, 3x faster.
         sec, nsec = sample_stamp(self.k, self.ts_ns)
-        meas = self.plant.measure()
+        position, velocity, effort, coupling = self._sense()
         if self._clock_pub.get_subscription_count():
             self._clock_pub.publish(encode_clock(sec, nsec))
         if self._coupling_pub is not None:
             # Before /joint_states: a controller that needs both then rarely has to wait.
             self._coupling_pub.publish(encode_named_values(
-                sec, nsec, self.joint_names, meas.coupling_torque.tolist()))
+                sec, nsec, self.joint_names, coupling))
         slot = self.k % LATENCY_RING
         self._publish_ns[slot] = self.k
         self._publish_wall[slot] = time.monotonic_ns()
         self._js_pub.publish(self._js_encoder.encode(
-            sec, nsec, meas.position.tolist(),
-            () if meas.velocity is None else meas.velocity.tolist(),
-            () if meas.effort is None else meas.effort.tolist()))
-        truth = self.plant.truth()
-        self._true_pub.publish(self._truth_encoder.encode(
-            sec, nsec, np.asarray(truth.position, dtype=float).tolist(),
-            np.asarray(truth.velocity, dtype=float).tolist(),
-            np.asarray(truth.effort, dtype=float).tolist()))
+            sec, nsec, position, () if velocity is None else velocity,
+            () if effort is None else effort))
+        self._true_pub.publish(self._truth_encoder.encode(sec, nsec, *self._true_values()))
         self.published += 1
         self._published_at = time.monotonic()
 
