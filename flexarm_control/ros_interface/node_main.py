@@ -9,9 +9,11 @@ controller_manager hosts its controllers.
 
 The executor is rclpy's ``EventsExecutor`` by default (``FLEXARM_EXECUTOR=single`` selects
 the ``SingleThreadedExecutor``): measured in ``docs/performance.md``, it dispatches a
-callback several times faster. It is driven by ``spin_once(timeout_sec=...)`` calls, never
+callback several times faster. It is driven by calls that return within a period, never
 ``spin()``: an exception raised from a callback then reaches this loop (``spin()`` of the
-EventsExecutor hung on one, issue 10).
+EventsExecutor hung on one, issue 10). The EventsExecutor runs its callbacks in C++ until
+``spin_until_future_complete``'s timeout (a future that never completes): a third less
+CPU per callback than a ``spin_once`` call each; an exception ends the call.
 
 SIGINT and SIGTERM stop the loop (:class:`StopRequest`): the nodes are closed and
 destroyed and the process exits 0, without a traceback, however many signals arrive.
@@ -39,9 +41,10 @@ import tempfile
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
 from flexarm_control.params_file import (
@@ -133,19 +136,29 @@ class StopRequest:
 _STOP = StopRequest()
 
 
+def _spinner(executor, timeout_sec, check_period):
+    """Return a function running ``executor``'s callbacks for at most about a period."""
+    if isinstance(executor, Executor):
+        # rclpy's Python executors: one callback (or the timeout) per call.
+        return lambda: executor.spin_once(timeout_sec=timeout_sec)
+    never = Future()
+    return lambda: executor.spin_until_future_complete(never, timeout_sec=check_period)
+
+
 def spin_nodes(nodes, executor=None, timeout_sec=0.1, check_period=0.05, stop=None):
     """
     Spin ``nodes`` on one executor until shutdown, a stop request, or all have finished.
 
     Whether they have finished is asked every ``check_period`` seconds, not after every
-    callback (the loop runs once per callback; the check would cost more than many of
-    them). ``stop`` (a :class:`StopRequest`) ends the loop at the next callback or within
-    ``timeout_sec``.
+    callback (the check would cost more than many of them). ``stop`` (a
+    :class:`StopRequest`) ends the loop within ``check_period`` (the EventsExecutor) or at
+    the next callback or within ``timeout_sec`` (rclpy's Python executors).
     """
     executor = executor or make_executor(context=nodes[0].context)
     context = nodes[0].context
     for node in nodes:
         executor.add_node(node)
+    spin = _spinner(executor, timeout_sec, check_period)
     try:
         next_check = 0.0
         while not stop:
@@ -154,7 +167,7 @@ def spin_nodes(nodes, executor=None, timeout_sec=0.1, check_period=0.05, stop=No
                 if not context.ok() or _all_finished(nodes):
                     break
                 next_check = now + check_period
-            executor.spin_once(timeout_sec=timeout_sec)
+            spin()
     finally:
         for node in nodes:
             executor.remove_node(node)
