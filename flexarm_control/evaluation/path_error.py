@@ -135,17 +135,27 @@ class _Polyline:
 
     def distance_to_segments(self, points: np.ndarray, segment: np.ndarray):
         """Unsigned distance, clamped parameter and foot for point/segment pairs."""
+        # Per coordinate (x, y) rather than on trailing axes of length 2, where numpy's
+        # per-call cost dominates; the same operations in the same order.
         start = self.vertices[self.segment_start[segment]]
         delta = self.delta[segment]
-        relative = points - start
-        parameter = np.einsum('...j,...j->...', relative, delta) / self.length_sq[segment]
-        parameter = np.clip(parameter, 0.0, 1.0)
-        foot = start + parameter[..., None] * delta
+        px, py = points[..., 0], points[..., 1]
+        sx, sy = start[..., 0], start[..., 1]
+        dx, dy = delta[..., 0], delta[..., 1]
+        parameter = ((px - sx) * dx + (py - sy) * dy) / self.length_sq[segment]
+        np.clip(parameter, 0.0, 1.0, out=parameter)
+        fx = sx + parameter * dx
+        fy = sy + parameter * dy
         # Use the exact vertex when clamped so both adjacent segments agree.
         at_end = parameter == 1.0
-        foot = np.where(at_end[..., None], self.vertices[self.segment_end[segment]], foot)
-        distance = np.linalg.norm(points - foot, axis=-1)
-        return distance, parameter, foot
+        if at_end.any():
+            end = self.vertices[self.segment_end[segment[at_end]]]
+            fx[at_end] = end[:, 0]
+            fy[at_end] = end[:, 1]
+        ex = px - fx
+        ey = py - fy
+        distance = np.sqrt(ex * ex + ey * ey)
+        return distance, parameter, np.stack((fx, fy), axis=-1)
 
     def signed(self, points, segment, parameter, foot, distance) -> np.ndarray:
         """Apply the left-positive sign convention to the chosen feet."""
