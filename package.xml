@@ -11,6 +11,8 @@
 
   <depend>flexarm_msgs</depend>
 
+  <!-- the plants' C kernels (optional: kernels.py falls back to Python without them) -->
+  <build_depend>python3-dev</build_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -29,10 +31,8 @@
   <exec_depend>domain_coordinator</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
   <!-- dask, distributed (the cluster engine) and optuna (gain search) have no rosdep keys
-       for Jazzy's platforms: pip install -r requirements-extra.txt (pinned). numba (the
-       compiled plant kernels) is optional: without it the same kernels run as Python. -->
+       for Jazzy's platforms: pip install -r requirements-extra.txt (pinned). -->
   <exec_depend>control_msgs</exec_depend>
 
   <test_depend>ament_flake8</test_depend>

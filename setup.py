@@ -2,7 +2,7 @@
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'flexarm_control'
 
@@ -21,6 +21,10 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/models', glob('flexarm_plants/models/*.xml')),
     ],
+    # The plants' compiled kernels (flexarm_plants/kernels.py falls back to the same
+    # functions in Python where no C compiler built them: optional).
+    ext_modules=[Extension('flexarm_plants._kernels', ['flexarm_plants/_kernels.c'],
+                           extra_compile_args=['-O2', '-ffp-contract=off'], optional=True)],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='flexarm developers',

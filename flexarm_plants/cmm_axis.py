@@ -547,8 +547,6 @@ class CmmAxes(Plant):
         self._ad, self._bd, self._ed = ad, bd, ed
         # The three output rows of the state, as one matrix for the step kernel.
         self._outputs = np.vstack((self._c, self._tacho, self._vel))
-        # Load (or compile) the kernel now, not at the first sample of a real-time run.
-        linear_zoh_step(ad, bd, ed, np.zeros(2 * n), 0.0, 0.0, self._outputs)
         self._r = motor_to_carriage(params)
 
     def reset(self, initial_position=(0.0, 0.0)):
@@ -615,8 +613,12 @@ class CmmAxes(Plant):
     def _step(self, command):
         """Advance one sample with the voltages held (exact ZOH, gravity included)."""
         u1, u2 = command
-        self._set_x(*linear_zoh_step(self._ad, self._bd, self._ed, self._x, u1, u2,
-                                     self._outputs))
+        # Fresh arrays each sample: true_values() hands out views of them.
+        x = np.empty(self._x.shape[0])
+        outputs = np.empty(self._outputs.shape[0])
+        linear_zoh_step(self._ad, self._bd, self._ed, self._x, u1, u2, self._outputs, x,
+                        outputs)
+        self._set_x(x, outputs)
         self._applied = np.array(command)
         self._draw_noise()
 

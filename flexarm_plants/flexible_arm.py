@@ -204,8 +204,6 @@ class FlexibleArm(Plant):
         # In the order of kernels.ARM_CONSTANTS.
         self._kernel_constants = constants((self._h, p.integration_substeps, self._w0sq,
                                             self._inv_j, self._v, self._c_over_n, self._mu))
-        # Load (or compile) the kernel now, not at the first sample of a real-time run.
-        arm_substeps(0.0, 0.0, 0.0, 0.0, False, 1.0, 0.0, self._kernel_constants)
 
     # ------------------------------------------------------------------ state
     def reset(self, initial_position=(0.0,)):

@@ -200,8 +200,6 @@ class FlywheelRig(Plant):
             self._h, p.integration_substeps, self._spring_on, self._friction_on, self._r,
             self._d, self._l0, -self._k, *self._inv_inertia, *self._tc, *self._ts_minus_tc,
             *self._inv_vs, *self._b, self._inv_veps))
-        # Load (or compile) the kernel now, not at the first sample of a real-time run.
-        flywheel_substeps(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._kernel_constants)
 
     # ------------------------------------------------------------------ state
     def reset(self, initial_position=(0.0, 0.0), initial_velocity=(0.0, 0.0)):

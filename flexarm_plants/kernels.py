@@ -1,64 +1,64 @@
 """
-The plants' inner loops, compiled with numba where it is installed.
+The plants' inner loops: plain Python, and the same in C where the extension is built.
 
-Each kernel is a plain Python function of floats and one constants vector, written so that
-numba can compile it (``njit``, no fast-math: the same IEEE operations in the same order,
-so a compiled kernel gives the Python function's results bit for bit on one machine, the
-libm of both being the system's). The plant models call the kernels; every loop that steps
-a plant (the plain loop, lockstep and real time, through the simulator node) therefore
-steps the same backend in one process, and lockstep stays equal to the plain loop exactly.
+Each kernel is a Python function of floats and one constants vector; ``_kernels.c`` has the
+same function statement for statement (the same IEEE operations in the same order, libm's
+transcendental functions as Python's ``math`` calls, no fused multiply-add), so on one
+machine both backends give the same bits. The plant models call the kernels through this
+module; every loop that steps a plant (the plain loop, lockstep and real time, through the
+simulator node) therefore steps the same backend in one process, and lockstep stays equal
+to the plain loop exactly.
 
 The backend is chosen once per process by ``FLEXARM_PLANT_BACKEND``:
 
 ``auto`` (default)
-    numba if it imports, else plain Python.
-``numba``
-    numba, or ImportError.
+    the C extension ``flexarm_plants._kernels`` if it was built (``setup.py`` builds it
+    when a C compiler is present), else plain Python.
+``compiled``
+    the C extension, or ImportError.
 ``python``
     plain Python (the reference the compiled kernels are tested against).
 
-Compiled code is cached on disk (numba's ``cache=True``: ``__pycache__`` beside this file,
-or numba's user cache directory where the package is read-only), so a process pays the
-compilation only the first time a kernel's source changes.
+Why C and not numba: measured on this project's 2-core machine, numba's import and cache
+load cost a process 2.1-2.4 s of CPU before its first sample, more than its kernels save
+in a 4,500-sample run; the extension loads in a millisecond (``docs/performance.md``).
 """
 
 import math
 import os
 
-import numpy as np
-
 __all__ = ['BACKEND', 'constants', 'flywheel_substeps', 'arm_substeps', 'linear_zoh_step']
 
 
-def _choose_backend():
+def _compiled_module():
     wanted = os.environ.get('FLEXARM_PLANT_BACKEND', 'auto').strip().lower() or 'auto'
-    if wanted not in ('auto', 'numba', 'python'):
-        raise ValueError('FLEXARM_PLANT_BACKEND must be auto, numba or python '
+    if wanted not in ('auto', 'compiled', 'python'):
+        raise ValueError('FLEXARM_PLANT_BACKEND must be auto, compiled or python '
                          f'(got {wanted!r})')
     if wanted == 'python':
-        return 'python', None
+        return None
     try:
-        import numba
+        from flexarm_plants import _kernels
     except ImportError:
-        if wanted == 'numba':
+        if wanted == 'compiled':
             raise
-        return 'python', None
-    return 'numba', numba
+        return None
+    return _kernels
 
 
-#: The backend of this process: ``'numba'`` or ``'python'``.
-BACKEND, _numba = _choose_backend()
+_compiled = _compiled_module()
+#: The backend of this process: ``'compiled'`` (the C extension) or ``'python'``.
+BACKEND = 'python' if _compiled is None else 'compiled'
 
 
 def _kernel(fn):
-    if _numba is None:
-        return fn
-    return _numba.njit(cache=True, nogil=True)(fn)
+    """Return the compiled kernel of ``fn``'s name in the compiled backend, else ``fn``."""
+    return fn if _compiled is None else getattr(_compiled, fn.__name__)
 
 
 def constants(values):
     """
-    Pack a kernel's constants the way the backend passes them fastest.
+    Pack a kernel's constants: a tuple of floats (what both backends read fastest).
 
     Parameters
     ----------
@@ -67,13 +67,10 @@ def constants(values):
 
     Returns
     -------
-    numpy.ndarray or tuple
-        A float64 array for numba (one typed argument), a tuple of floats for Python
-        (indexing a tuple is cheaper than a numpy array there).
+    tuple of float
 
     """
-    values = [float(v) for v in values]
-    return np.array(values) if _numba is not None else tuple(values)
+    return tuple(float(v) for v in values)
 
 
 # ------------------------------------------------------------------ flywheel rig
@@ -222,7 +219,6 @@ ARM_CONSTANTS = ('h', 'substeps', 'w0_squared', 'inv_motor_inertia', 'viscous',
                  'stiffness_over_ratio', 'coulomb')
 
 
-@_kernel
 def _arm_rk4(qm, wm, qt, wt, drive, h, w0sq, inv_j, v, cn):
     """One RK4 step of the linear arm with the constant motor torque ``drive``."""
     # Each stage's acceleration (drive - v wm - (c/n) d) / J, w0^2 d, d = qm - qt.
@@ -245,7 +241,6 @@ def _arm_rk4(qm, wm, qt, wt, drive, h, w0sq, inv_j, v, cn):
             wt + sixth * (at1 + 2.0 * at2 + 2.0 * at3 + at4))
 
 
-@_kernel
 def _arm_rk4_link(qm, qt, wt, h, w0sq):
     """One RK4 step of the link alone, the motor held at ``qm`` (stuck)."""
     half = 0.5 * h
@@ -337,9 +332,9 @@ def arm_substeps(qm, wm, qt, wt, stuck, direction, drive, c):
 
 # -------------------------------------------------------------------- cmm axes
 @_kernel
-def linear_zoh_step(ad, bd, ed, x, u1, u2, outputs):
+def linear_zoh_step(ad, bd, ed, x, u1, u2, outputs, next_state, next_outputs):
     """
-    Return ``ad @ x + bd @ (u1, u2) + ed`` and ``outputs @`` that state.
+    Write ``ad @ x + bd @ (u1, u2) + ed`` and ``outputs @`` that state, in place.
 
     The sums run in index order (a fixed order on every CPU, unlike BLAS).
 
@@ -357,25 +352,25 @@ def linear_zoh_step(ad, bd, ed, x, u1, u2, outputs):
         The held inputs.
     outputs : numpy.ndarray
         (m, n) output rows.
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        The next state (n,) and its outputs (m,).
+    next_state : numpy.ndarray
+        (n,) receives the next state (C-contiguous float64, as every array here).
+    next_outputs : numpy.ndarray
+        (m,) receives its outputs.
 
     """
     n = x.shape[0]
-    nxt = np.empty(n)
+    a, b, e, xs, c = ad.tolist(), bd.tolist(), ed.tolist(), x.tolist(), outputs.tolist()
+    state = [0.0] * n
     for i in range(n):
+        row = a[i]
         acc = 0.0
         for j in range(n):
-            acc += ad[i, j] * x[j]
-        nxt[i] = acc + (bd[i, 0] * u1 + bd[i, 1] * u2) + ed[i]
-    m = outputs.shape[0]
-    y = np.empty(m)
-    for i in range(m):
+            acc += row[j] * xs[j]
+        state[i] = acc + (b[i][0] * u1 + b[i][1] * u2) + e[i]
+    next_state[:] = state
+    for i in range(len(c)):
+        row = c[i]
         acc = 0.0
         for j in range(n):
-            acc += outputs[i, j] * nxt[j]
-        y[i] = acc
-    return nxt, y
+            acc += row[j] * state[j]
+        next_outputs[i] = acc

@@ -1,12 +1,12 @@
 """
-The plant kernels: the numba backend computes what the plain-Python one does.
+The plant kernels: the compiled backend (C) computes what the plain-Python one does.
 
-Every loop steps the plants through :mod:`flexarm_plants.kernels`; numba compiles them when
-it is installed (the default), and the same functions run as plain Python with
-``FLEXARM_PLANT_BACKEND=python``. Both backends run here, on this machine, one in a child
-process: their records must agree to the tolerance of a change of rounding
-(:mod:`same_computation`; in practice they are equal bit for bit, both using the system's
-libm in the same order of operations).
+Every loop steps the plants through :mod:`flexarm_plants.kernels`; ``setup.py`` builds
+their C extension where a compiler is present (the default backend then), and the same
+functions run as plain Python with ``FLEXARM_PLANT_BACKEND=python``. Both backends run
+here, on this machine, one in a child process: their records must agree to the tolerance of
+a change of rounding (:mod:`same_computation`; in practice they are equal bit for bit, both
+using the system's libm in the same order of operations).
 """
 
 import json
@@ -58,8 +58,8 @@ def python_backend_runs():
     return out
 
 
-@pytest.mark.skipif(kernels.BACKEND != 'numba', reason='numba is not installed here: '
-                    'the plain-Python kernels are the only backend')
+@pytest.mark.skipif(kernels.BACKEND != 'compiled', reason='the C kernels are not built '
+                    'here (no compiler at build time): the Python ones are the only backend')
 @pytest.mark.parametrize('name', EXPERIMENTS)
 def test_compiled_kernels_compute_what_python_does(python_backend_runs, name):
     recording = runner.run_plain_loop(get_experiment(name))
@@ -74,17 +74,63 @@ def test_compiled_kernels_compute_what_python_does(python_backend_runs, name):
 def test_an_unknown_backend_is_refused_naming_the_variable():
     done = _child('fortran', '[]', '[]', check=False)
     assert done.returncode != 0
-    assert "FLEXARM_PLANT_BACKEND must be auto, numba or python (got 'fortran')" in done.stderr
+    assert "FLEXARM_PLANT_BACKEND must be auto, compiled or python (got 'fortran')" \
+        in done.stderr
 
 
-def test_the_python_backend_packs_constants_as_a_tuple():
+def test_the_backend_variable_selects_the_python_kernels():
     done = subprocess.run(
         [sys.executable, '-c', 'from flexarm_plants import kernels; '
-         'print(kernels.BACKEND, type(kernels.constants([1, 2])).__name__)'],
+         'print(kernels.BACKEND, type(kernels.flywheel_substeps).__name__)'],
         capture_output=True, text=True, check=True, timeout=120,
         env=dict(os.environ, FLEXARM_PLANT_BACKEND='python',
                  PYTHONPATH=ROOT + os.pathsep + os.environ.get('PYTHONPATH', '')))
-    assert done.stdout.split() == ['python', 'tuple']
+    assert done.stdout.split() == ['python', 'function']
+
+
+@pytest.mark.skipif(kernels.BACKEND != 'compiled', reason='the C kernels are not built here')
+def test_the_compiled_kernels_refuse_wrong_arguments_with_a_message():
+    with pytest.raises(ValueError, match='expected 19 constants, got 2'):
+        kernels.flywheel_substeps(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (1.0, 2.0))
+    with pytest.raises(ValueError, match='ad must be a C-contiguous 2-D float64 array'):
+        kernels.linear_zoh_step(np.zeros(3), np.zeros((3, 2)), np.zeros(3), np.zeros(3),
+                                0.0, 0.0, np.zeros((1, 3)), np.zeros(3), np.zeros(1))
+    with pytest.raises(ValueError, match='inconsistent shapes'):
+        kernels.linear_zoh_step(np.zeros((3, 3)), np.zeros((3, 2)), np.zeros(3), np.zeros(3),
+                                0.0, 0.0, np.zeros((1, 3)), np.zeros(2), np.zeros(1))
+
+
+@pytest.mark.parametrize('backend', ['python', 'compiled'])
+def test_the_linear_kernel_is_the_matrix_product(backend):
+    if backend == 'compiled' and kernels.BACKEND != 'compiled':
+        pytest.skip('the C kernels are not built here')
+    step = kernels.linear_zoh_step if backend == 'compiled' else _python_linear_zoh_step()
+    rng = np.random.default_rng(7)
+    ad, bd, ed, x = rng.normal(size=(4, 4)), rng.normal(size=(4, 2)), rng.normal(size=4), \
+        rng.normal(size=4)
+    out = rng.normal(size=(3, 4))
+    nxt, y = np.empty(4), np.empty(3)
+    step(ad, bd, ed, x, 0.3, -0.7, out, nxt, y)
+    expected = ad @ x + bd @ np.array((0.3, -0.7)) + ed
+    np.testing.assert_allclose(nxt, expected, rtol=1e-13, atol=1e-13)  # BLAS order differs
+    np.testing.assert_allclose(y, out @ expected, rtol=1e-13, atol=1e-13)
+
+
+def _python_linear_zoh_step():
+    """Return the plain-Python ``linear_zoh_step`` whatever this process's backend."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('kernels_python', kernels.__file__)
+    module = importlib.util.module_from_spec(spec)
+    saved = os.environ.get('FLEXARM_PLANT_BACKEND')
+    os.environ['FLEXARM_PLANT_BACKEND'] = 'python'
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        if saved is None:
+            del os.environ['FLEXARM_PLANT_BACKEND']
+        else:
+            os.environ['FLEXARM_PLANT_BACKEND'] = saved
+    return module.linear_zoh_step
 
 
 def test_the_arm_kernel_sticks_inside_the_dead_band_and_breaks_away_beyond_it():
