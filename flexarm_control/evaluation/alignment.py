@@ -34,21 +34,21 @@ before it was received is ignored, as the controller rejects it.
 Joints are matched by name. When a topic names no joints (``*MultiArray`` commands, numbers,
 empty ``name`` arrays) its columns are matched by index and a notice says so.
 """
-
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexarm_control.evaluation.clocks import (choose_clock, default_interp, INTERPOLATIONS,
+                                               map_to_stamp_clock, missing_stamps, resample,
+                                               series_times, TIME_SOURCES)
 from flexarm_control.evaluation.errors import BagError
+from flexarm_control.evaluation.goal_reference import goal_reference, GOAL_STARTS
+# streaming_metrics takes one goal's value from here.
+from flexarm_control.evaluation.goal_reference import goal_value as _goal_value  # noqa: F401
 
 __all__ = ['AlignedJoints', 'GOAL_STARTS', 'INTERPOLATIONS', 'TIME_SOURCES', 'align',
            'default_interp', 'goal_reference', 'match_joints', 'missing_stamps', 'resample',
            'series_times', 'map_to_stamp_clock', 'align_effort']
-
-TIME_SOURCES = ('stamp', 'receive')
-INTERPOLATIONS = ('hold', 'linear')
-#: Where a new goal is followed from: the measured position or the previous reference.
-GOAL_STARTS = ('measured', 'reference')
 
 
 @dataclass
@@ -107,180 +107,6 @@ class AlignedJoints:
     def error(self):
         """Return ``reference - measured``, (K, nj), NaN where either is missing."""
         return self.reference - self.measured
-
-
-def default_interp(reference):
-    """Return ``'linear'`` for a trajectory reference, ``'hold'`` for any other."""
-    return 'linear' if reference.kind == 'trajectory' else 'hold'
-
-
-def _stamp_problem(series):
-    if series.kind == 'trajectory':
-        return None  # a zero stamp there means "start on receipt"
-    if series.stamp_ns is None:
-        return f'{series.label} ({series.msgtype}) has no header stamp'
-    if not np.any(series.stamp_ns):
-        return f'the header stamps of {series.label} are all zero'
-    return None
-
-
-def _clock(reference, measured, time_source, notices):
-    if time_source not in TIME_SOURCES:
-        raise ValueError(f'time_source must be one of {", ".join(TIME_SOURCES)}, '
-                         f'got {time_source!r}')
-    if time_source == 'receive':
-        return 'receive'
-    problems = [p for p in (_stamp_problem(reference), _stamp_problem(measured)) if p]
-    if problems:
-        notices.append('; '.join(problems) + ': using the bag receive time for both topics '
-                       '(as with --time receive)')
-        return 'receive'
-    return 'stamp'
-
-
-def missing_stamps(stamp_ns):
-    """
-    Tell which zero stamps mean "not filled in".
-
-    A clock that starts at zero (simulation time: sample 0 is stamped 0) is fine, so zero
-    stamps before the first non-zero one count as real; a zero after it is a missing stamp.
-
-    Parameters
-    ----------
-    stamp_ns : numpy.ndarray of int64
-        Header stamps in receive order.
-
-    Returns
-    -------
-    numpy.ndarray of bool
-
-    """
-    zero = stamp_ns == 0
-    nonzero = np.flatnonzero(~zero)
-    if nonzero.size:
-        zero[:nonzero[0]] = False
-    return zero
-
-
-def series_times(series, time_source):
-    """
-    Return the time of every row of a (non-trajectory) series on one clock.
-
-    Parameters
-    ----------
-    series : JointSeries
-        The samples to time.
-    time_source : {'stamp', 'receive'}
-        Must be usable for ``series`` (see :func:`align`).
-
-    Returns
-    -------
-    times : numpy.ndarray of int64, shape (n,)
-        ns.
-    valid : numpy.ndarray of bool, shape (n,)
-        False for rows without a usable time (a zero stamp in a stamped topic).
-
-    """
-    if time_source == 'receive':
-        return series.receive_ns, np.ones(series.samples, dtype=bool)
-    return series.stamp_ns, ~missing_stamps(series.stamp_ns)
-
-
-def map_to_stamp_clock(receive_ns, measured):
-    """
-    Put receive times on the stamp clock through the measured topic.
-
-    Each receive time maps to the stamp of the first measurement received at or after it;
-    after the last measurement, the last stamp plus the time since its receipt.
-
-    Parameters
-    ----------
-    receive_ns : numpy.ndarray of int64
-        Receive times, ns.
-    measured : JointSeries or None
-        The measured topic; without usable stamps the receive times are returned.
-
-    Returns
-    -------
-    numpy.ndarray of int64
-
-    """
-    receive_ns = np.asarray(receive_ns, dtype=np.int64)
-    if measured is None or measured.stamp_ns is None or not np.any(measured.stamp_ns):
-        return receive_ns.copy()
-    usable = ~missing_stamps(measured.stamp_ns)
-    received = measured.receive_ns[usable]
-    stamps = measured.stamp_ns[usable]
-    if received.size > 1 and np.any(np.diff(received) < 0):
-        order = np.argsort(received, kind='stable')
-        received, stamps = received[order], stamps[order]
-    index = np.searchsorted(received, receive_ns, side='left')
-    after_end = index >= received.size
-    mapped = stamps[np.minimum(index, received.size - 1)].copy()
-    mapped[after_end] = stamps[-1] + (receive_ns[after_end] - received[-1])
-    return mapped
-
-
-def resample(reference_times, reference_values, times, interp):
-    """
-    Take a reference signal at other times.
-
-    Parameters
-    ----------
-    reference_times : numpy.ndarray of int64, shape (m,)
-        Ascending (equal times allowed: the last sample at a time wins).
-    reference_values : numpy.ndarray, shape (m,) or (m, nj)
-        Finite values (several joints sharing the reference times: one column each).
-    times : numpy.ndarray of int64, shape (k,)
-        Where to take the reference.
-    interp : {'hold', 'linear'}
-        Sample-and-hold or linear interpolation.
-
-    Returns
-    -------
-    numpy.ndarray, shape (k,) or (k, nj)
-        NaN before the first reference time; the last value after the last.
-
-    """
-    if interp not in INTERPOLATIONS:
-        raise ValueError(f'interp must be one of {", ".join(INTERPOLATIONS)}, got {interp!r}')
-    out = np.full(times.shape + reference_values.shape[1:], np.nan)
-    if reference_times.size == 0:
-        return out
-    if interp == 'linear':
-        last_at_time = np.append(reference_times[1:] != reference_times[:-1], True)
-        reference_times = reference_times[last_at_time]
-        reference_values = reference_values[last_at_time]
-    index = np.searchsorted(reference_times, times, side='right') - 1
-    inside = index >= 0
-    every = bool(np.all(inside))
-    before = index if every else index[inside]
-    del index
-    if interp == 'hold':
-        if every:
-            return reference_values[before]
-        out[inside] = reference_values[before]
-        return out
-    after = np.minimum(before + 1, reference_times.size - 1)
-    t_before = reference_times[before]
-    span = (reference_times[after] - t_before).astype(np.float64)
-    elapsed = ((times if every else times[inside]) - t_before).astype(np.float64)
-    del t_before
-    fraction = np.divide(elapsed, span, out=np.zeros_like(span), where=span > 0)
-    del elapsed, span
-    if reference_values.ndim == 2:
-        fraction = fraction[:, None]
-    # v_before + fraction * (v_after - v_before), in place (IEEE sums and products commute,
-    # so the numbers are the same) to hold fewer temporaries of the size of the result.
-    value = reference_values[after]
-    v_before = reference_values[before]
-    value -= v_before
-    value *= fraction
-    value += v_before
-    if every:
-        return value
-    out[inside] = value
-    return out
 
 
 def _names(series, override, notices, what):
@@ -392,162 +218,6 @@ def _columns(matrix, columns):
     return matrix[:, list(columns)]
 
 
-class _MeasuredState:
-    """The measured values a goal starts from: per joint, the latest finite one."""
-
-    def __init__(self, times, values):
-        self.times, self.values = times, values
-        self.finite = [np.flatnonzero(np.isfinite(values[:, j])) for j in range(values.shape[1])]
-
-    def at(self, at):
-        """Return the latest finite value at or before ``at`` (else the first) per joint."""
-        out = np.full(self.values.shape[1], np.nan)
-        row = int(np.searchsorted(self.times, at, side='right')) - 1
-        for j, finite in enumerate(self.finite):
-            if finite.size:
-                k = int(np.searchsorted(finite, row, side='right')) - 1
-                out[j] = self.values[finite[k] if k >= 0 else finite[0], j]
-        return out
-
-
-def goal_reference(reference, columns, clock, measured, times, measured_values, interp,
-                   goal_from='measured'):
-    """
-    Compute the reference that trajectory goals command, at the measurement times.
-
-    Parameters
-    ----------
-    reference : JointSeries
-        A trajectory series (``kind == 'trajectory'``).
-    columns : sequence of int
-        The reference columns of the evaluated joints.
-    clock : {'stamp', 'receive'}
-        The clock of ``times``.
-    measured : JointSeries
-        Maps receipt onto the stamp clock.
-    times : numpy.ndarray of int64, shape (K,)
-        Measurement times on ``clock``, ascending.
-    measured_values : numpy.ndarray, shape (K, nj)
-        The measured positions at ``times`` (the state a goal starts from).
-    interp : {'hold', 'linear'}
-        Between a goal's points: linear, or the latest point held.
-    goal_from : {'measured', 'reference'}
-        What a new goal is followed from (see the module description).
-
-    Returns
-    -------
-    values : numpy.ndarray, shape (K, nj)
-        NaN before the first goal starts.
-    info : dict
-        ``goals``, ``accepted``, ``rejected``, ``superseded`` (replaced before their last
-        point), ``start`` (how goals start: ``stamp``, ``receipt`` or both), ``goal_from``,
-        ``first_ns``, ``end_ns`` (first start, last point time of the last goal).
-
-    """
-    if goal_from not in GOAL_STARTS:
-        raise ValueError(f'goal_from must be one of {", ".join(GOAL_STARTS)}, got {goal_from!r}')
-    goals = reference.goals
-    count = len(goals)
-    receipt = goals.receive_ns
-    stamps = goals.stamp_ns if goals.stamp_ns is not None else np.zeros(count, dtype=np.int64)
-    on_receipt = stamps == 0
-    mapped = map_to_stamp_clock(receipt, measured)
-    if clock == 'stamp':
-        received = mapped
-        start = np.where(on_receipt, mapped, stamps)
-    else:
-        received = receipt
-        # A stamped goal keeps its delay after receipt, measured on the stamp clock.
-        usable = measured is not None and measured.stamp_ns is not None and np.any(
-            measured.stamp_ns)
-        delay = np.maximum(stamps - mapped, 0) if usable else np.zeros(count, dtype=np.int64)
-        start = np.where(on_receipt, receipt, receipt + delay)
-    activation = np.maximum(start, received)
-    offsets = reference.offset_ns
-    values = reference.position[:, list(columns)]
-    rejected, reasons = 0, {}
-    timeline = []          # [(activation, goal)], activations ascending
-    ever_active = set()
-    for g in range(count):
-        first, n = int(goals.first_point[g]), int(goals.point_count[g])
-        reason = None
-        if n == 0:
-            reason = 'no points'
-        elif n > 1 and np.any(np.diff(offsets[first:first + n]) <= 0):
-            reason = 'time_from_start not strictly increasing'
-        elif not on_receipt[g] and start[g] + offsets[first + n - 1] < received[g]:
-            reason = 'ended before it was received'
-        if reason:
-            rejected += 1
-            reasons[reason] = reasons.get(reason, 0) + 1
-            continue
-        while timeline and timeline[-1][0] >= activation[g]:
-            timeline.pop()
-        timeline.append((int(activation[g]), g))
-        ever_active.add(g)
-    out = np.full((times.size, len(columns)), np.nan)
-    superseded = 0
-    kept = {g for _, g in timeline}
-    superseded += len(ever_active - kept)  # replaced before they started
-    previous = None
-    measured_state = _MeasuredState(times, measured_values)
-    for index, (a, g) in enumerate(timeline):
-        end = timeline[index + 1][0] if index + 1 < len(timeline) else None
-        first, n = int(goals.first_point[g]), int(goals.point_count[g])
-        point_times = start[g] + offsets[first:first + n]
-        if end is not None and end < point_times[-1]:
-            superseded += 1
-        if goal_from == 'reference' and previous is not None:
-            state = _goal_value(previous, a, interp)
-        else:
-            state = measured_state.at(a)
-        points = values[first:first + n].copy()
-        missing = np.isnan(points)
-        if np.any(missing):  # joints a goal leaves out hold where they are
-            points = np.where(missing, state[None, :], points)
-        goal = (a, point_times, points, state)
-        lo = int(np.searchsorted(times, a, side='left'))
-        hi = times.size if end is None else int(np.searchsorted(times, end, side='left'))
-        if hi > lo:
-            out[lo:hi] = _goal_value(goal, times[lo:hi], interp)
-        previous = goal
-    starts = 'receipt' if np.all(on_receipt) else 'stamp' if not np.any(on_receipt) else \
-        'stamp or receipt'
-    if clock == 'receive' and not np.all(on_receipt):
-        starts += ' (stamped delays kept on the receive clock)'
-    info = {'goals': count, 'accepted': count - rejected, 'rejected': rejected,
-            'rejected_reasons': reasons, 'superseded': superseded, 'start': starts,
-            'goal_from': goal_from,
-            'first_ns': int(timeline[0][0]) if timeline else None,
-            'end_ns': (int(start[timeline[-1][1]] + offsets[
-                int(goals.first_point[timeline[-1][1]])
-                + int(goals.point_count[timeline[-1][1]]) - 1]) if timeline else None)}
-    return out, info
-
-
-def _goal_value(goal, at, interp):
-    """Evaluate one goal (activation, point times, points, start state) at times ``at``."""
-    activation, point_times, points, state = goal
-    scalar = np.ndim(at) == 0
-    at = np.atleast_1d(np.asarray(at, dtype=np.int64))
-    # Relative ns as floats: epoch ns in float64 would lose 256 ns of resolution.
-    knots = point_times - activation
-    rows = points
-    if activation < point_times[0]:  # the way from the state at activation to point 0
-        knots = np.concatenate([[0], knots])
-        rows = np.vstack([state[None, :], points])
-    knots = knots.astype(np.float64)
-    elapsed = (at - activation).astype(np.float64)
-    out = np.empty((at.size, rows.shape[1]))
-    if interp == 'linear':
-        for j in range(rows.shape[1]):
-            out[:, j] = np.interp(elapsed, knots, rows[:, j])
-    else:
-        index = np.searchsorted(knots, elapsed, side='right') - 1
-        out[:] = rows[np.maximum(index, 0)]
-    return out[0] if scalar else out
-
-
 def align(reference, measured, joints=None, interp=None, time_source='stamp',
           reference_names=None, measured_names=None, goal_from='measured'):
     """
@@ -588,7 +258,7 @@ def align(reference, measured, joints=None, interp=None, time_source='stamp',
     if goal_from not in GOAL_STARTS:
         raise ValueError(f'goal_from must be one of {", ".join(GOAL_STARTS)}, got {goal_from!r}')
     notices = []
-    clock = _clock(reference, measured, time_source, notices)
+    clock = choose_clock(reference, measured, time_source, notices)
     names, ref_columns, meas_columns, matching, match_notices = match_joints(
         reference, measured, joints, reference_names, measured_names)
     notices += match_notices
