@@ -27,6 +27,8 @@ LAYERS = (
               'flexarm_control.controllers', 'flexarm_control.trajectory_action')),
     ('plants', ('flexarm_plants',)),
     ('ros_interface', ('flexarm_control.ros_interface',)),
+    # The container formats know nothing of decoding, alignment or statistics.
+    ('bag storage', ('flexarm_control.evaluation.storage', 'flexarm_control.evaluation.errors')),
     ('evaluation', ('flexarm_control.evaluation',)),
     ('experiments', ('flexarm_control.experiments',)),
     ('nodes', ('flexarm_control.nodes', 'flexarm_plants.nodes')),
@@ -157,3 +159,6 @@ def test_the_walk_sees_lazy_and_relative_imports():
         graph['flexarm_control.experiments.execution']
     assert 'flexarm_control.trajectories.profiles' in graph['flexarm_control.trajectories.arm6']
     assert layer_of('flexarm_plants.nodes.plant_simulator') > layer_of('flexarm_plants.cmm_axis')
+    assert 'flexarm_control.evaluation.storage' in graph['flexarm_control.evaluation.bag_source']
+    assert layer_of('flexarm_control.evaluation.storage.mcap_file') < \
+        layer_of('flexarm_control.evaluation.joint_series')
