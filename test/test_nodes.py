@@ -1,21 +1,20 @@
 """Node behaviour in-process: parameter validation, bad input, the command watchdog."""
 
+import contextlib
 import math
 import subprocess
 import sys
 import time
 
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from conftest import unique_domain_id
+from node_graph import beside_helper, joint_states_to_commands, spin_until, spinning
 from flexarm_control.nodes.joint_controller import JointControllerNode
 from flexarm_control.nodes.trajectory_publisher import TrajectoryPublisherNode
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.parameters import ParameterError
-from flexarm_msgs.msg import JointCommand
 from flexarm_plants.nodes.plant_simulator import PlantSimulatorNode
 from sensor_msgs.msg import JointState
 
@@ -66,26 +65,10 @@ def test_negative_gain_refused_by_the_executable():
     assert 'gains.position_kp' in proc.stderr + proc.stdout
 
 
-def _spin_until(executor, predicate, timeout=10.0):
-    end = time.monotonic() + timeout
-    while not predicate() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
-    return predicate()
-
-
 def test_nan_measurement_rejected_and_counted_never_commanded(context):
     ctrl = JointControllerNode(context=context, parameter_overrides=[
         Parameter('hold_without_reference', value=True)])
-    helper = rclpy.create_node('helper', context=context)
-    commands = []
-    helper.create_subscription(JointCommand, '/joint_commands', commands.append,
-                               qos.LOCKSTEP_DATA)
-    pub = helper.create_publisher(JointState, '/joint_states', qos.LOCKSTEP_DATA)
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(ctrl)
-    ex.add_node(helper)
-    try:
-        assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    with joint_states_to_commands(context, ctrl) as (ex, pub, commands):
         for k, value in enumerate([0.0, math.nan, 0.001]):
             msg = JointState(name=['joint1', 'joint2'], position=[value, 0.0],
                              velocity=[0.0, 0.0], effort=[0.0, 0.0])
@@ -94,15 +77,11 @@ def test_nan_measurement_rejected_and_counted_never_commanded(context):
         malformed = JointState(name=['joint1'], position=[0.0, 1.0])
         malformed.header.stamp.nanosec = 9_000_000
         pub.publish(malformed)
-        assert _spin_until(ex, lambda: len(commands) >= 2 and ctrl.rejected >= 2)
-        _spin_until(ex, lambda: False, timeout=0.2)
+        assert spin_until(ex, lambda: len(commands) >= 2 and ctrl.rejected >= 2)
+        spin_until(ex, lambda: False, timeout=0.2)
         assert ctrl.rejected == 2
         assert [c.measurement_stamp.nanosec for c in commands] == [1_000_000, 3_000_000]
         assert all(math.isfinite(c.effort) for c in commands)
-    finally:
-        ex.shutdown()
-        ctrl.destroy_node()
-        helper.destroy_node()
 
 
 def test_missing_controller_gets_zero_effort_and_others_go_on(context):
@@ -118,21 +97,14 @@ def test_missing_controller_gets_zero_effort_and_others_go_on(context):
     ctrl = JointControllerNode(context=context)
     traj = TrajectoryPublisherNode(context=context, parameter_overrides=[
         Parameter('trajectory', value='circle')])
-    ex = SingleThreadedExecutor(context=context)
-    for n in (sim, ctrl, traj):
-        ex.add_node(n)
-    try:
-        assert _spin_until(ex, lambda: sim.done, timeout=30.0)
+    with spinning(context, sim, ctrl, traj) as ex:
+        assert spin_until(ex, lambda: sim.done, timeout=30.0)
         assert sim.published == 21
         assert sim.missed[0] == 0
         # Sample 0 waits startup_timeout only while joint1 is missing too; joint2 misses all.
         assert sim.missed[1] == 21
         assert sim.plant.applied_torque[1] == 0.0
         assert sim.plant.applied_torque[0] != 0.0
-    finally:
-        ex.shutdown()
-        for n in (sim, ctrl, traj):
-            n.destroy_node()
 
 
 @pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
@@ -169,6 +141,23 @@ def _gpi_node(context, sync):
         Parameter('coupling_torque_sync', value=sync)])
 
 
+@contextlib.contextmanager
+def _gpi_graph(context, sync):
+    """Yield the GPI controller, the executor, the JointState and torque publishers, states."""
+    from flexarm_msgs.msg import ControllerState, CouplingTorque
+    ctrl = _gpi_node(context, sync)
+    with beside_helper(context, ctrl) as (ex, helper):
+        states = []
+        helper.create_subscription(ControllerState, '/joint_controller/controller_state',
+                                   states.append, qos.LOCKSTEP_DATA)
+        js_pub = helper.create_publisher(JointState, '/joint_states', qos.LOCKSTEP_DATA)
+        ct_pub = helper.create_publisher(CouplingTorque, '/coupling_torque',
+                                         qos.LOCKSTEP_DATA)
+        assert spin_until(ex, lambda: js_pub.get_subscription_count() > 0
+                          and ct_pub.get_subscription_count() > 0)
+        yield ctrl, ex, js_pub, ct_pub, states
+
+
 def _arm_state(k):
     msg = JointState(name=['arm'], position=[0.0])
     msg.header.stamp.nanosec = (k + 1) * 1_000_000
@@ -185,35 +174,21 @@ def _torque(k, value):
 def test_coupling_torque_paired_by_stamp_and_nan_rejected(context):
     # exact: a JointState waits for the strain-gauge sample of its own stamp, whichever
     # arrives first; a NaN torque is rejected and counted, never commanded.
-    from flexarm_msgs.msg import CouplingTorque
-    ctrl = _gpi_node(context, 'exact')
-    helper = rclpy.create_node('helper', context=context)
-    states = []
-    from flexarm_msgs.msg import ControllerState
-    helper.create_subscription(ControllerState, '/joint_controller/controller_state',
-                               states.append, qos.LOCKSTEP_DATA)
-    js_pub = helper.create_publisher(JointState, '/joint_states', qos.LOCKSTEP_DATA)
-    ct_pub = helper.create_publisher(CouplingTorque, '/coupling_torque', qos.LOCKSTEP_DATA)
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(ctrl)
-    ex.add_node(helper)
-    try:
-        assert _spin_until(ex, lambda: js_pub.get_subscription_count() > 0
-                           and ct_pub.get_subscription_count() > 0)
+    with _gpi_graph(context, 'exact') as (ctrl, ex, js_pub, ct_pub, states):
         # One sample at a time, as the lockstep simulator sends them.
         js_pub.publish(_arm_state(0))          # the state first: it waits for its torque
-        assert not _spin_until(ex, lambda: states, timeout=0.3)
+        assert not spin_until(ex, lambda: states, timeout=0.3)
         ct_pub.publish(_torque(0, 0.2))
-        assert _spin_until(ex, lambda: len(states) == 1)
+        assert spin_until(ex, lambda: len(states) == 1)
         ct_pub.publish(_torque(1, 0.5))        # the torque first: answered on arrival
-        _spin_until(ex, lambda: False, timeout=0.1)
+        spin_until(ex, lambda: False, timeout=0.1)
         js_pub.publish(_arm_state(1))
-        assert _spin_until(ex, lambda: len(states) == 2)
+        assert spin_until(ex, lambda: len(states) == 2)
         ct_pub.publish(_torque(2, math.nan))
-        _spin_until(ex, lambda: False, timeout=0.1)
+        spin_until(ex, lambda: False, timeout=0.1)
         js_pub.publish(_arm_state(2))
-        assert _spin_until(ex, lambda: ctrl.rejected == 1)
-        _spin_until(ex, lambda: False, timeout=0.2)
+        assert spin_until(ex, lambda: ctrl.rejected == 1)
+        spin_until(ex, lambda: False, timeout=0.2)
         assert [s.measurement_stamp.nanosec for s in states] == [1_000_000, 2_000_000]
         tips = [dict(zip(s.internal_names, s.internal_values))['theta_tip_estimate']
                 for s in states]
@@ -221,42 +196,21 @@ def test_coupling_torque_paired_by_stamp_and_nan_rejected(context):
         c = ctrl.law.gains.stiffness
         assert tips == pytest.approx([-0.2 / c, -0.5 / c], rel=1e-12)
         assert all(math.isfinite(s.effort) for s in states)
-    finally:
-        ex.shutdown()
-        ctrl.destroy_node()
-        helper.destroy_node()
 
 
 def test_coupling_torque_latest_uses_the_newest_sample(context):
     # latest (a strain gauge on its own clock): no waiting; before any torque the sample
     # is rejected (the law refuses NaN), afterwards the newest torque is used.
-    from flexarm_msgs.msg import ControllerState, CouplingTorque
-    ctrl = _gpi_node(context, 'latest')
-    helper = rclpy.create_node('helper', context=context)
-    states = []
-    helper.create_subscription(ControllerState, '/joint_controller/controller_state',
-                               states.append, qos.LOCKSTEP_DATA)
-    js_pub = helper.create_publisher(JointState, '/joint_states', qos.LOCKSTEP_DATA)
-    ct_pub = helper.create_publisher(CouplingTorque, '/coupling_torque', qos.LOCKSTEP_DATA)
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(ctrl)
-    ex.add_node(helper)
-    try:
-        assert _spin_until(ex, lambda: js_pub.get_subscription_count() > 0
-                           and ct_pub.get_subscription_count() > 0)
+    with _gpi_graph(context, 'latest') as (ctrl, ex, js_pub, ct_pub, states):
         js_pub.publish(_arm_state(0))
-        assert _spin_until(ex, lambda: ctrl.rejected == 1)
+        assert spin_until(ex, lambda: ctrl.rejected == 1)
         ct_pub.publish(_torque(7, 0.3))  # any stamp
-        _spin_until(ex, lambda: False, timeout=0.1)
+        spin_until(ex, lambda: False, timeout=0.1)
         js_pub.publish(_arm_state(1))
-        assert _spin_until(ex, lambda: len(states) == 1)
+        assert spin_until(ex, lambda: len(states) == 1)
         tip = dict(zip(states[0].internal_names, states[0].internal_values))
         assert tip['theta_tip_estimate'] == pytest.approx(-0.3 / ctrl.law.gains.stiffness,
                                                           rel=1e-12)
-    finally:
-        ex.shutdown()
-        ctrl.destroy_node()
-        helper.destroy_node()
 
 
 def test_integer_accepted_for_a_double_at_startup_and_at_run_time(context):

@@ -10,27 +10,17 @@ import json
 import time
 
 import bag_fixtures as bf
+from node_graph import joint_states_to_commands, spin_until
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from flexarm_control.cli import main
 from flexarm_control.nodes.joint_controller import JointControllerNode
-from flexarm_control.ros_interface import qos
 from flexarm_control.trajectories.goal import GoalFollower, repeated_names
-from flexarm_msgs.msg import JointCommand
 from flexarm_plants.nodes import plant_simulator
 from flexarm_plants.nodes.plant_simulator import DriveWatchdogLog, PlantSimulatorNode
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-
-
-def _spin_until(executor, predicate, timeout=10.0):
-    end = time.monotonic() + timeout
-    while not predicate() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
-    return predicate()
 
 
 # -- a joint named twice ------------------------------------------------------------------
@@ -50,24 +40,15 @@ def test_goal_naming_a_joint_twice_is_refused():
 def test_controller_refuses_and_counts_joint_states_and_goals_naming_a_joint_twice(context):
     ctrl = JointControllerNode(context=context, parameter_overrides=[
         Parameter('hold_without_reference', value=True)])
-    helper = rclpy.create_node('helper', context=context)
-    commands = []
-    helper.create_subscription(JointCommand, '/joint_commands', commands.append,
-                               qos.LOCKSTEP_DATA)
-    pub = helper.create_publisher(JointState, '/joint_states', qos.LOCKSTEP_DATA)
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(ctrl)
-    ex.add_node(helper)
-    try:
-        assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    with joint_states_to_commands(context, ctrl) as (ex, pub, commands):
         for k, names in enumerate([['joint1', 'joint2'], ['joint1', 'joint1'],
                                    ['joint2', 'joint1', 'joint2'], ['joint1', 'joint2']]):
             msg = JointState(name=names, position=[0.1] * len(names),
                              velocity=[0.0] * len(names), effort=[0.0] * len(names))
             msg.header.stamp.nanosec = (k + 1) * 1_000_000
             pub.publish(msg)
-        assert _spin_until(ex, lambda: len(commands) >= 2 and ctrl.rejected >= 2)
-        _spin_until(ex, lambda: False, timeout=0.2)
+        assert spin_until(ex, lambda: len(commands) >= 2 and ctrl.rejected >= 2)
+        spin_until(ex, lambda: False, timeout=0.2)
         assert ctrl.rejected == 2
         assert [c.measurement_stamp.nanosec for c in commands] == [1_000_000, 4_000_000]
         goal = JointTrajectory(joint_names=['joint1', 'joint1'], points=[
@@ -77,10 +58,6 @@ def test_controller_refuses_and_counts_joint_states_and_goals_naming_a_joint_twi
             ctrl._on_reference(goal)
         assert ctrl.rejected == 4
         assert ctrl.goals._pending is None  # nothing of it taken
-    finally:
-        ex.shutdown()
-        ctrl.destroy_node()
-        helper.destroy_node()
 
 
 def _evaluate_json(bag, path, capsys, extra=()):
