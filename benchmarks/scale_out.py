@@ -22,11 +22,11 @@ Usage: ``python benchmarks/scale_out.py [--repeats 3] [--runs 64] [--json F]``
 """
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -113,42 +113,17 @@ def start_local():
     return cluster, time.monotonic() - t0
 
 
-def start_separate(folder):
-    """A scheduler and two worker processes on loopback; returns (address, procs, seconds)."""
+def start_separate(stack, folder):
+    """A scheduler and two worker processes on loopback (closed with ``stack``)."""
     from distributed import Client
-    here = os.path.dirname(os.path.abspath(__file__))
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [here] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    from flexarm_control.cluster.loopback import scheduler_and_workers
     t0 = time.monotonic()
-    file = os.path.join(folder, 'scheduler.json')
-    procs = [subprocess.Popen([sys.executable, '-m', 'distributed.cli.dask_scheduler',
-                               '--host', '127.0.0.1', '--port', '0', '--no-dashboard',
-                               '--scheduler-file', file], env=env, start_new_session=True,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    while not os.path.exists(file):
-        time.sleep(0.05)
-    with open(file) as f:
-        address = json.load(f)['address']
-    for _ in range(2):
-        procs.append(subprocess.Popen(
-            [sys.executable, '-m', 'distributed.cli.dask_worker', address, '--nthreads', '1',
-             '--host', '127.0.0.1', '--no-dashboard'], env=env, start_new_session=True,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    address = stack.enter_context(scheduler_and_workers(
+        folder, workers=2, pythonpath=[os.path.dirname(os.path.abspath(__file__))]))
     with Client(address) as client:
         client.wait_for_workers(2)
         _warm(client)
-    return address, procs, time.monotonic() - t0
-
-
-def stop(procs):
-    for proc in reversed(procs):
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-    for proc in procs:
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
+    return address, time.monotonic() - t0
 
 
 def same(a, b):
@@ -166,28 +141,25 @@ def main(argv=None):
     times = {'serial': [], 'local': [], 'cluster': [], 'kill': []}
     identical = kill_identical = True
     killed_any = False
-    with tempfile.TemporaryDirectory() as folder:
+    with tempfile.TemporaryDirectory() as folder, contextlib.ExitStack() as stack:
         local_cluster, local_startup = start_local()
-        address, procs, separate_startup = start_separate(folder)
-        try:
-            for repeat in range(args.repeats):
-                serial_s, reference = run_serial(experiments)
-                local_s, got, _ = run_on(local_cluster, experiments)
-                identical &= same(got, reference)
-                cluster_s, got, _ = run_on(address, experiments)
-                identical &= same(got, reference)
-                kill_s, got, killed = run_on(local_cluster, experiments, kill=True)
-                kill_identical &= same(got, reference)
-                killed_any |= killed
-                for key, value in (('serial', serial_s), ('local', local_s),
-                                   ('cluster', cluster_s), ('kill', kill_s)):
-                    times[key].append(value)
-                print(f'repeat {repeat}: serial {serial_s:.2f} s, local:2 {local_s:.2f} s, '
-                      f'scheduler+2 workers {cluster_s:.2f} s, one worker killed '
-                      f'{kill_s:.2f} s', flush=True)
-        finally:
-            stop(procs)
-            local_cluster.close()
+        stack.callback(local_cluster.close)
+        address, separate_startup = start_separate(stack, folder)
+        for repeat in range(args.repeats):
+            serial_s, reference = run_serial(experiments)
+            local_s, got, _ = run_on(local_cluster, experiments)
+            identical &= same(got, reference)
+            cluster_s, got, _ = run_on(address, experiments)
+            identical &= same(got, reference)
+            kill_s, got, killed = run_on(local_cluster, experiments, kill=True)
+            kill_identical &= same(got, reference)
+            killed_any |= killed
+            for key, value in (('serial', serial_s), ('local', local_s),
+                               ('cluster', cluster_s), ('kill', kill_s)):
+                times[key].append(value)
+            print(f'repeat {repeat}: serial {serial_s:.2f} s, local:2 {local_s:.2f} s, '
+                  f'scheduler+2 workers {cluster_s:.2f} s, one worker killed '
+                  f'{kill_s:.2f} s', flush=True)
     best = {k: min(v) for k, v in times.items()}
     speedup = best['serial'] / min(best['local'], best['cluster'])
     figures = {'runs': len(experiments), 'repeats': args.repeats,

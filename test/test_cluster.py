@@ -9,9 +9,6 @@ code in another process), whatever happens to the workers. Everything listens on
 import json
 import os
 import signal
-import subprocess
-import sys
-import time
 
 from numpy.testing import assert_array_equal
 import pytest
@@ -19,6 +16,7 @@ import pytest
 import cluster_study
 from flexarm_control import cli
 from flexarm_control.cluster import ClusterError, open_client, parse_cluster, RunFailures
+from flexarm_control.cluster.loopback import scheduler_and_workers
 from flexarm_control.experiments import flywheel, runner
 from flexarm_control.experiments.execution import run_many
 from flexarm_control.experiments.study import load_run_result, run_study
@@ -138,37 +136,8 @@ def test_a_killed_worker_has_its_run_done_elsewhere_with_the_same_numbers(tmp_pa
 @pytest.fixture
 def scheduler_and_two_workers(tmp_path):
     """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, as on two hosts."""
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [HERE] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
-    scheduler_file = tmp_path / 'scheduler.json'
-    procs = [subprocess.Popen(
-        [sys.executable, '-m', 'distributed.cli.dask_scheduler', '--host', '127.0.0.1',
-         '--port', '0', '--no-dashboard', '--scheduler-file', str(scheduler_file)],
-        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-        start_new_session=True)]
-    try:
-        end = time.monotonic() + 60
-        while not scheduler_file.exists():
-            assert time.monotonic() < end and procs[0].poll() is None, 'no scheduler'
-            time.sleep(0.1)
-        address = json.loads(scheduler_file.read_text())['address']
-        for _ in range(2):
-            procs.append(subprocess.Popen(
-                [sys.executable, '-m', 'distributed.cli.dask_worker', address,
-                 '--nthreads', '1', '--nworkers', '1', '--host', '127.0.0.1',
-                 '--no-dashboard'], env=env, stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL, start_new_session=True))
+    with scheduler_and_workers(tmp_path, workers=2, pythonpath=[HERE]) as address:
         yield address
-    finally:
-        for proc in reversed(procs):
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGTERM)
-        for proc in procs:
-            try:
-                proc.wait(30)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
 
 
 def test_a_study_on_a_separate_scheduler_equals_the_serial_run(
