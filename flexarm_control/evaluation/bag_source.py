@@ -306,14 +306,7 @@ class BagSource:
         everything before the start of the current chunk is handed out, so memory holds
         about two chunks. A bag whose chunks overlap by more than one chunk (never the case
         for rosbag2's writers, which write in arrival order) gives its stragglers where the
-        file has them.
-
-        Parameters
-        ----------
-        names : sequence of str
-            Topic names.
-        progress : ProgressBar, optional
-            Advanced by the number of messages read.
+        file has them. ``names`` and ``progress`` are those of :meth:`blocks`.
 
         Yields
         ------

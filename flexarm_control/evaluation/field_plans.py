@@ -230,12 +230,11 @@ def plan_topic(source, block, types, field_path, role):
 
 def describe_type(types, msgtype, name):
     """Return what ``msgtype`` carries, in words (a BagError: it carries no joint data)."""
-    if _is_state_type(types, msgtype):
-        return 'joint states'
-    if _is_trajectory_type(types, msgtype):
-        return 'joint trajectories (reference)'
-    if _is_point_type(types, msgtype):
-        return 'trajectory points'
+    for carries, what in ((_is_state_type, 'joint states'),
+                          (_is_trajectory_type, 'joint trajectories (reference)'),
+                          (_is_point_type, 'trajectory points')):
+        if carries(types, msgtype):
+            return what
     if point_fields(types, msgtype):
         return 'trajectory points in fields ' + ', '.join(point_fields(types, msgtype))
     plan = plan_at(types, msgtype, '', name)
