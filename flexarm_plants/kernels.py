@@ -81,6 +81,33 @@ FLYWHEEL_CONSTANTS = ('h', 'substeps', 'spring', 'friction', 'r', 'd', 'l0', 'mi
                       'inv_stribeck2', 'viscous1', 'viscous2', 'inv_smoothing')
 
 
+def _flywheel_acceleration(q1, q2, v1, v2, u1, u2, c):
+    """Return the two flywheels' accelerations at one state (:func:`flywheel_substeps`)."""
+    # With s = -k (l - l0) / l: tau1 = s (d r sin q1 + r^2 sin(q1 - q2)),
+    # tau2 = s (-d r sin q2 - r^2 sin(q1 - q2)); friction
+    # g(v) = (Tc + (Ts - Tc) exp(-(v/vs)^2)) tanh(v/veps) + b v.
+    a1, a2 = u1, u2
+    if c[2] != 0.0:
+        r, d = c[4], c[5]
+        s1 = math.sin(q1)
+        c1 = math.cos(q1)
+        s2 = math.sin(q2)
+        c2 = math.cos(q2)
+        dx = d + r * (c2 - c1)
+        dy = r * (s2 - s1)
+        length = math.sqrt(dx * dx + dy * dy)
+        scale = c[7] * (length - c[6]) / length
+        s12 = math.sin(q1 - q2)
+        a1 += scale * (d * r * s1 + r * r * s12)
+        a2 += scale * (-d * r * s2 - r * r * s12)
+    if c[3] != 0.0:
+        x = v1 * c[14]
+        a1 -= (c[10] + c[12] * math.exp(-x * x)) * math.tanh(v1 * c[18]) + c[16] * v1
+        x = v2 * c[15]
+        a2 -= (c[11] + c[13] * math.exp(-x * x)) * math.tanh(v2 * c[18]) + c[17] * v2
+    return a1 * c[8], a2 * c[9]
+
+
 @_kernel
 def flywheel_substeps(q1, q2, v1, v2, u1, u2, c):
     """
@@ -102,110 +129,20 @@ def flywheel_substeps(q1, q2, v1, v2, u1, u2, c):
 
     """
     h = c[0]
-    substeps = int(c[1])
-    spring = c[2] != 0.0
-    friction = c[3] != 0.0
-    r, d, l0, mk = c[4], c[5], c[6], c[7]
-    ia1, ia2 = c[8], c[9]
-    tc1, tc2 = c[10], c[11]
-    sc1, sc2 = c[12], c[13]
-    ivs1, ivs2 = c[14], c[15]
-    b1, b2 = c[16], c[17]
-    iveps = c[18]
     half = 0.5 * h
     h6 = h / 6.0
-    dr, mdr, rr = d * r, -d * r, r * r
-    sin, cos, sqrt, exp, tanh = math.sin, math.cos, math.sqrt, math.exp, math.tanh
-    # RK4 with each stage's acceleration written out: with s = -k (l - l0) / l,
-    # tau1 = s (d r sin q1 + r^2 sin(q1 - q2)), tau2 = s (-d r sin q2 - r^2 sin(q1 - q2)),
-    # friction g(v) = (Tc + (Ts - Tc) exp(-(v/vs)^2)) tanh(v/veps) + b v.
-    for _ in range(substeps):
-        # stage 1: the acceleration at (q1, q2, v1, v2)
-        a1, a2 = u1, u2
-        if spring:
-            s1 = sin(q1)
-            c1 = cos(q1)
-            s2 = sin(q2)
-            c2 = cos(q2)
-            dx = d + r * (c2 - c1)
-            dy = r * (s2 - s1)
-            length = sqrt(dx * dx + dy * dy)
-            scale = mk * (length - l0) / length
-            s12 = sin(q1 - q2)
-            a1 += scale * (dr * s1 + rr * s12)
-            a2 += scale * (mdr * s2 - rr * s12)
-        if friction:
-            x = v1 * ivs1
-            a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1 * iveps) + b1 * v1
-            x = v2 * ivs2
-            a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2 * iveps) + b2 * v2
-        a1_1, a2_1 = a1 * ia1, a2 * ia2
+    for _ in range(int(c[1])):
+        # RK4: stages 2 and 3 at h/2 along the previous stage's rates, stage 4 at h.
+        a1_1, a2_1 = _flywheel_acceleration(q1, q2, v1, v2, u1, u2, c)
         q1b, q2b = q1 + half * v1, q2 + half * v2
         v1b, v2b = v1 + half * a1_1, v2 + half * a2_1
-        # stage 2: the acceleration at (q1b, q2b, v1b, v2b)
-        a1, a2 = u1, u2
-        if spring:
-            s1 = sin(q1b)
-            c1 = cos(q1b)
-            s2 = sin(q2b)
-            c2 = cos(q2b)
-            dx = d + r * (c2 - c1)
-            dy = r * (s2 - s1)
-            length = sqrt(dx * dx + dy * dy)
-            scale = mk * (length - l0) / length
-            s12 = sin(q1b - q2b)
-            a1 += scale * (dr * s1 + rr * s12)
-            a2 += scale * (mdr * s2 - rr * s12)
-        if friction:
-            x = v1b * ivs1
-            a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1b * iveps) + b1 * v1b
-            x = v2b * ivs2
-            a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2b * iveps) + b2 * v2b
-        a1_2, a2_2 = a1 * ia1, a2 * ia2
+        a1_2, a2_2 = _flywheel_acceleration(q1b, q2b, v1b, v2b, u1, u2, c)
         q1c, q2c = q1 + half * v1b, q2 + half * v2b
         v1c, v2c = v1 + half * a1_2, v2 + half * a2_2
-        # stage 3: the acceleration at (q1c, q2c, v1c, v2c)
-        a1, a2 = u1, u2
-        if spring:
-            s1 = sin(q1c)
-            c1 = cos(q1c)
-            s2 = sin(q2c)
-            c2 = cos(q2c)
-            dx = d + r * (c2 - c1)
-            dy = r * (s2 - s1)
-            length = sqrt(dx * dx + dy * dy)
-            scale = mk * (length - l0) / length
-            s12 = sin(q1c - q2c)
-            a1 += scale * (dr * s1 + rr * s12)
-            a2 += scale * (mdr * s2 - rr * s12)
-        if friction:
-            x = v1c * ivs1
-            a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1c * iveps) + b1 * v1c
-            x = v2c * ivs2
-            a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2c * iveps) + b2 * v2c
-        a1_3, a2_3 = a1 * ia1, a2 * ia2
+        a1_3, a2_3 = _flywheel_acceleration(q1c, q2c, v1c, v2c, u1, u2, c)
         q1d, q2d = q1 + h * v1c, q2 + h * v2c
         v1d, v2d = v1 + h * a1_3, v2 + h * a2_3
-        # stage 4: the acceleration at (q1d, q2d, v1d, v2d)
-        a1, a2 = u1, u2
-        if spring:
-            s1 = sin(q1d)
-            c1 = cos(q1d)
-            s2 = sin(q2d)
-            c2 = cos(q2d)
-            dx = d + r * (c2 - c1)
-            dy = r * (s2 - s1)
-            length = sqrt(dx * dx + dy * dy)
-            scale = mk * (length - l0) / length
-            s12 = sin(q1d - q2d)
-            a1 += scale * (dr * s1 + rr * s12)
-            a2 += scale * (mdr * s2 - rr * s12)
-        if friction:
-            x = v1d * ivs1
-            a1 -= (tc1 + sc1 * exp(-x * x)) * tanh(v1d * iveps) + b1 * v1d
-            x = v2d * ivs2
-            a2 -= (tc2 + sc2 * exp(-x * x)) * tanh(v2d * iveps) + b2 * v2d
-        a1_4, a2_4 = a1 * ia1, a2 * ia2
+        a1_4, a2_4 = _flywheel_acceleration(q1d, q2d, v1d, v2d, u1, u2, c)
         q1 += h6 * (v1 + 2.0 * v1b + 2.0 * v1c + v1d)
         q2 += h6 * (v2 + 2.0 * v2b + 2.0 * v2c + v2d)
         v1 += h6 * (a1_1 + 2.0 * a1_2 + 2.0 * a1_3 + a1_4)
