@@ -375,15 +375,21 @@ class FlywheelRig(Plant):
         return np.array(self._limit_scalar(u, v))
 
     def _limit_scalar(self, u, v):
-        out = [0.0, 0.0]
-        torque_limit, no_load_speed = self._params.torque_limit, self._params.no_load_speed
-        for i in (0, 1):
-            limit = torque_limit[i]
-            ui = min(max(u[i], -limit), limit)
-            if ui * v[i] > 0.0:
-                available = limit * max(0.0, 1.0 - abs(v[i]) / no_load_speed[i])
-                ui = math.copysign(min(abs(ui), available), ui)
-            out[i] = ui
+        # Once per sample: comparisons instead of min()/max() calls, each choosing what
+        # min(max(u, -limit), limit), max(0.0, x) and min(a, b) would (ties included).
+        out = []
+        for ui, vi, limit, speed in zip(u, v, self._params.torque_limit,
+                                        self._params.no_load_speed):
+            if -limit > ui:
+                ui = -limit
+            if limit < ui:
+                ui = limit
+            if ui * vi > 0.0:
+                room = 1.0 - abs(vi) / speed
+                available = limit * (room if room > 0.0 else 0.0)
+                magnitude = abs(ui)
+                ui = math.copysign(available if available < magnitude else magnitude, ui)
+            out.append(ui)
         return out
 
     def _acceleration(self, q1, q2, v1, v2, u1, u2):
