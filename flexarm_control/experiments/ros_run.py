@@ -163,11 +163,28 @@ class _NodeProcess:
             return ''
 
 
+def _exit_status(code):
+    """Say how a process ended: ``code 1``, ``killed by SIGKILL``."""
+    if code is not None and code < 0:
+        try:
+            return f'killed by {signal.Signals(-code).name}'
+        except ValueError:
+            pass
+    return f'code {code}'
+
+
 def _check_running(procs):
     """Raise RunError naming the first of ``procs`` that has exited, with its log's tail."""
     for p in procs:
         if p.proc.poll() is not None:
-            raise RunError(f'{p.name} exited early (code {p.proc.returncode}):\n{p.tail()}')
+            raise RunError(f'{p.name} exited early ({_exit_status(p.proc.returncode)}):\n'
+                           f'{p.tail()}')
+
+
+def _recorder_lost(recorder, bag):
+    """Return the error of a recorder that ended before the run did, or failed."""
+    return (f'{recorder.name} ended before the run did ({_exit_status(recorder.proc.returncode)}):'
+            f' the bag {bag} is incomplete\n{recorder.tail()}')
 
 
 def process_groups(node_kinds, layout):
@@ -466,10 +483,12 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
     env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
     env['PYTHONUNBUFFERED'] = '1'
 
-    events = {key: threading.Event() for key in ('ready', 'complete', 'done')}
-    patterns = [('ready', f'[{RECORDER}]', 'ready:'), ('complete', f'[{RECORDER}]',
-                                                       'complete:'),
-                ('done', f'[{SIMULATOR_NODE}]', 'done:')]
+    events = {key: threading.Event() for key in ('ready', 'complete', 'done', 'delivered')}
+    patterns = [('ready', f'[{RECORDER}]', 'ready:'),
+                ('complete', f'[{RECORDER}]', 'complete:'),
+                ('done', f'[{SIMULATOR_NODE}]', 'done:'),
+                ('delivered', f'[{SIMULATOR_NODE}]', 'delivered:'),
+                ('delivered', f'[{SIMULATOR_NODE}]', 'not every sample was acknowledged')]
 
     def echo(process, line):
         for key, logger, text in patterns:
@@ -487,53 +506,66 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
             procs.append(proc)
             for name in group:
                 by_node[name] = proc
-        simulator = by_node[SIMULATOR_NODE]
+        simulator, recorder = by_node[SIMULATOR_NODE], by_node[RECORDER]
+        killed = {by_node[n] for n in allow_dead if n in by_node}
         ready_by = time.monotonic() + 120.0
         while not events['ready'].wait(0.05):
             _check_running(procs)
             if time.monotonic() > ready_by:
                 raise RunError('the recorder did not match every publisher and hold every '
                                'latched message within 120 s:\n'
-                               f'{by_node[RECORDER].tail()}')
+                               f'{recorder.tail()}')
         if on_start is not None:
             on_start({p.name: p.proc.pid for p in procs})
+        # Lockstep with every node alive: the work is over once the recorder holds every
+        # expected message (under load it lags behind the simulator's end). Otherwise (real
+        # time, or a node allowed to die): once the simulator's samples are acknowledged
+        # by every live subscriber (its own wait is bounded: ack_wait), so they are in
+        # the recorder's reader caches; the recorder writes what is held when it stops.
+        end = 'complete' if mode == 'lockstep' and not allow_dead else 'delivered'
         deadline = time.monotonic() + timeout
-        alone = [p for p in procs if p is not simulator]
-        while not events['done'].is_set() or (
-                simulator.proc.poll() is None and simulator is not by_node[RECORDER]):
-            # The simulator's process exits once its samples are acknowledged (alone), or
-            # once the recorder holds them (shared); others must not exit before.
+        done_at = None
+        while not (events['done'].is_set() and events[end].is_set()):
             if simulator.proc.poll() is not None and not events['done'].is_set():
-                raise RunError(f'plant_simulator exited early (code '
-                               f'{simulator.proc.returncode}):\n{simulator.tail()}')
-            # The recorder may finish first: once it holds every expected message (or, in
-            # real time, idle after the simulator's end) it exits.
-            recorder_done = events['complete'].is_set() or (
-                mode == 'realtime' and events['done'].is_set())
-            _check_running([p for p in alone
-                            if not (p is by_node[RECORDER] and recorder_done)
-                            and not any(by_node.get(n) is p for n in allow_dead)])
+                raise RunError(f'plant_simulator exited early '
+                               f'({_exit_status(simulator.proc.returncode)}):\n'
+                               f'{simulator.tail()}')
+            if simulator.proc.poll() is not None and end == 'delivered':
+                break  # it said done and has exited: nothing of its own is owed any more
+            if recorder.proc.poll() is not None and recorder not in killed and not (
+                    recorder is simulator or events['complete'].is_set()
+                    or (mode == 'realtime' and events['done'].is_set()
+                        and recorder.proc.returncode == 0)):
+                raise RunError(_recorder_lost(recorder, bag))
+            # The simulator exits on its own once its samples are acknowledged; nothing
+            # else may exit before the end.
+            _check_running([p for p in procs if p not in killed and p is not recorder
+                            and not (p is simulator and events['done'].is_set())])
             if time.monotonic() > deadline:
                 raise RunError(f'the run did not finish within {timeout:.0f} s')
-            time.sleep(0.02)
-        if mode == 'lockstep' and not allow_dead and not events['complete'].wait(60.0):
-            raise RunError('the recorder did not receive every message within 60 s of the '
-                           f'end:\n{by_node[RECORDER].tail()}')
-        if mode == 'realtime' or allow_dead:
-            time.sleep(0.5)  # the last samples in flight reach the recorder
-        # SIGINT to the other processes at once (they shut down in parallel), to the
-        # recorder's only when they are gone: a participant vanishing while the recorder
-        # tears down its own crashed it once (SIGSEGV after the bag was closed, 1 run in
-        # ~150).
-        last = by_node[RECORDER]
-        others = [p for p in procs if p is not last]
-        killed = {by_node[n] for n in allow_dead if n in by_node}
-        for p in others:
-            p.interrupt()
-        for p in others + [last]:
-            code = p.stop()
-            if code not in (0, -signal.SIGINT) and p not in killed:
-                raise RunError(f'{p.name} failed (code {code}):\n{p.tail()}')
+            if done_at is None and events['done'].is_set():
+                done_at = time.monotonic()
+            if done_at is not None and time.monotonic() > done_at + 60.0:
+                what, p = (('the recorder to hold every message', recorder)
+                           if end == 'complete' else ('the simulator to exit', simulator))
+                raise RunError(f'the run did not end within 60 s of the simulation\'s end '
+                               f'(waiting for {what}):\n{p.tail()}')
+            events[end].wait(0.02)
+        # Stop at once, all together where the recorder allows: it stops alone, first
+        # when it holds everything (lockstep), else last, once every publisher is gone and
+        # nothing more can reach it. A participant vanishing while the recorder tears down
+        # its own crashed it once (SIGSEGV after the bag was closed, 1 run in ~150).
+        others = [p for p in procs if p is not recorder]
+        stages = [[recorder], others] if end == 'complete' else [others, [recorder]]
+        for stage in stages:
+            for p in stage:
+                p.interrupt()
+            for p in stage:
+                code = p.stop()
+                if p is recorder and code not in (0, -signal.SIGINT) and p not in killed:
+                    raise RunError(_recorder_lost(recorder, bag))
+                if code not in (0, -signal.SIGINT) and p not in killed:
+                    raise RunError(f'{p.name} failed ({_exit_status(code)}):\n{p.tail()}')
     finally:
         for p in procs:
             p.stop(timeout=5.0)

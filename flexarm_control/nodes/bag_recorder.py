@@ -5,7 +5,10 @@ bag_recorder: write raw subscriptions to a standard rosbag2 (mcap or sqlite3).
 configured topic is subscribed *raw* (the CDR bytes as they came off the wire) and written
 through ``rosbags`` with the message definitions embedded, so ``ros2 bag info``, rosbags and
 mcap tools read the result. The bag is closed cleanly on SIGINT/SIGTERM; per-topic counts
-are logged then. What was recorded is made durable every ``flush_period`` (mcap chunks
+are logged then, after what had arrived but was not yet written (the reader caches, e.g.
+a backlog under load) is taken and written too: stopped by a signal the moment the run is
+over, the recorder still keeps every message that reached it. What was recorded is made
+durable every ``flush_period`` (mcap chunks
 closed and written, sqlite3 committed), so a recorder killed outright (SIGKILL, a crash)
 leaves a bag whose messages up to the last flush are readable: the evaluator scans an mcap
 without its summary, and reads a .db3 without metadata.yaml, with a notice.
@@ -22,6 +25,7 @@ import sys
 import time
 
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -200,12 +204,40 @@ class BagRecorderNode(Node):
             return True
         return False
 
+    def drain(self):
+        """
+        Write what has arrived but no callback has taken yet; return how many messages.
+
+        Called on the way out (:meth:`close`): the executor has stopped, so the messages
+        still held by the subscriptions' reader caches (a backlog when the recorder lagged
+        behind, the last ones of a run stopped by a signal as it ended) are taken here and
+        written as their callbacks would have.
+        """
+        if self._writer is None:
+            return 0
+        taken = 0
+        for topic, sub, _ in self._recorded:
+            try:
+                with sub.handle:
+                    while True:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                        if got is None:
+                            break
+                        sub.callback(got[0])
+                        taken += 1
+            except InvalidHandle:  # already destroyed: nothing left to take
+                continue
+        return taken
+
     def close(self):
-        """Close the bag (idempotent) and log what was written."""
+        """Write what is still held (:meth:`drain`), close the bag (idempotent), log it."""
         if self._writer is not None:
+            drained = self.drain()
             self._writer.close()
             self._writer = None
             text = f'closed {self.bag_path}: {self.counts}'
+            if drained:
+                text += f' ({drained} written on the way out)'
             if self.context.ok():
                 self.get_logger().info(text)
             else:  # after SIGINT/SIGTERM /rosout is gone; say it on stderr instead

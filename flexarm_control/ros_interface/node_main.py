@@ -30,7 +30,9 @@ checked against what the node declared (``parameters.check_overrides``: ``gains:
 those (usage), the node's own code for its errors (1 for a bad bag).
 """
 
+import atexit
 import contextlib
+import gc
 import os
 import re
 import signal
@@ -332,7 +334,27 @@ def run_nodes(node_factories, name, args=None, errors=(), error_code=USAGE_ERROR
         rclpy.try_shutdown()
         if own_handlers:
             stop.ignore_further()
+        _exit_without_final_collections()
     return code
+
+
+def _exit_without_final_collections():
+    """
+    Let the interpreter's exit skip its garbage collections (registered once).
+
+    The nodes are closed and destroyed by now; what the exit would collect is the message
+    type stores' classes (rosbags', rosidl's), and collecting them made a recorder take
+    0.6-1.0 s to exit, a controller 0.2 s (``benchmarks/run_end_timing.py``). Everything
+    else still happens: modules are torn down, rcl and the DDS participant are finalized
+    (peers see it leave at once). Only at exit (``atexit``), so a process that goes on
+    after :func:`run_nodes` (a test) keeps collecting.
+    """
+    if gc.freeze not in _AT_EXIT:
+        _AT_EXIT.append(gc.freeze)
+        atexit.register(gc.freeze)
+
+
+_AT_EXIT = []
 
 
 def run_node(node_factory, name, args=None, errors=(), error_code=USAGE_ERROR):

@@ -738,6 +738,10 @@ class PlantSimulatorNode(Node):
                 self.get_logger().warning(
                     f'not every sample was acknowledged within {limit:g} s of the end '
                     f'({why}); exiting')
+            else:  # what a run waits for before stopping the other nodes
+                self.get_logger().info(
+                    f'delivered: every subscriber acknowledged every sample '
+                    f'{time.monotonic() - self._done_at:.2f} s after the end')
             self._finished = True
         return True
 
