@@ -28,6 +28,7 @@ experiment only, as ``flexarm run --stop-after``).
 
 import dataclasses
 import os
+import signal
 
 from launch import LaunchDescription
 from launch.actions import (
@@ -92,9 +93,24 @@ def _actions(context):
         # one, when the simulator has ended.
         if (RECORDER if record else SIMULATOR_NODE) in group:
             ends = node
-    actions.append(RegisterEventHandler(OnProcessExit(
-        target_action=ends, on_exit=[EmitEvent(event=Shutdown(reason='run complete'))])))
+    actions.append(RegisterEventHandler(OnProcessExit(target_action=ends, on_exit=_run_over)))
     return actions
+
+
+def _run_over(event, context):
+    """
+    End the launch once the node that ends the run has exited; fail if it failed.
+
+    A recorder killed mid-run leaves an incomplete bag: the launch then exits 1 naming
+    it (launch prints "Caught exception in launch ...: <this>"), not 0 as if complete.
+    """
+    if event.returncode != 0:
+        how = (f'killed by {signal.Signals(-event.returncode).name}'
+               if event.returncode < 0 and -event.returncode in signal.valid_signals()
+               else f'exit code {event.returncode}')
+        raise RuntimeError(f'{event.action.name} ended before the run did ({how}); '
+                           f'the run failed (its bag, if any, is incomplete)')
+    return [EmitEvent(event=Shutdown(reason='run complete'))]
 
 
 def generate_launch_description():

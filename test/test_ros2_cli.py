@@ -214,6 +214,27 @@ def test_launch_runs_to_completion_with_the_plain_loop_samples(
     _assert_same_samples(tmp_path / 'bag', _plain(experiment))
 
 
+def test_a_launch_whose_recorder_is_killed_fails_naming_it(tmp_path, env):
+    # As ros2 launch says of any process that died, and then, since the bag is
+    # incomplete, the launch fails (exit 1) instead of ending as a complete run would.
+    import re
+    run = Background(['ros2', 'launch', 'flexarm_control', 'experiment.launch.py',
+                      'experiment:=flywheel-pid-circle-coupled', f'output:={tmp_path}',
+                      'stop_after:=3'], env)
+    try:
+        run.wait_for('progress: sample 1000/')
+        pid = re.search(r'bag_recorder-1\]: process started with pid \[(\d+)\]',
+                        ''.join(run.lines)).group(1)
+        os.kill(int(pid), signal.SIGKILL)
+        run.proc.wait(300)
+    finally:
+        run.stop()
+    out = ''.join(run.lines)
+    assert run.proc.returncode == 1, out[-3000:]
+    assert 'bag_recorder-1 ended before the run did (killed by SIGKILL)' in out, out[-3000:]
+    assert 'Traceback' not in out
+
+
 def test_topic_echo_of_the_group_command_path(tmp_path, env):
     # The ros2_control path: controllers -> command_mux -> Float64MultiArray, as a group
     # effort controller receives it; ros2 topic echo shows the message.
