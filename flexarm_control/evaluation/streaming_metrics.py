@@ -30,6 +30,7 @@ from flexarm_control.evaluation.alignment import _goal_value, INTERPOLATIONS, re
 from flexarm_control.evaluation.errors import BagError
 from flexarm_control.evaluation.metrics import (
     _highpass, ErrorStats, EvaluationResult, seconds_since)
+from scipy.signal import sosfilt
 
 __all__ = ['RunningStats', 'CausalChattering', 'StreamingEvaluator']
 
@@ -60,6 +61,33 @@ class RunningStats:
         delta = a - self.abs_mean
         self.abs_mean += delta / n
         self.abs_m2 += delta * (a - self.abs_mean)
+
+    def add_batch(self, e):
+        """
+        Add error samples at once (a finite 1-D array).
+
+        The batch's own sums are folded into the running ones (Chan, Golub and LeVeque's
+        pairwise update of the mean and the sum of squared deviations): the same
+        statistics as one :meth:`add` per sample, to rounding.
+        """
+        m = int(e.size)
+        if m == 0:
+            return
+        a = np.abs(e)
+        self.max_abs = max(self.max_abs, float(a.max()))
+        self.sum_sq += float(np.dot(e, e))
+        self.mean, self.m2 = self._merge(self.mean, self.m2, e, m)
+        self.abs_mean, self.abs_m2 = self._merge(self.abs_mean, self.abs_m2, a, m)
+        self.count += m
+
+    def _merge(self, mean, m2, values, m):
+        batch_mean = float(values.mean())
+        deviation = values - batch_mean
+        batch_m2 = float(np.dot(deviation, deviation))
+        n = self.count + m
+        delta = batch_mean - mean
+        return (mean + delta * m / n,
+                m2 + batch_m2 + delta * delta * (self.count * m / n))
 
     def stats(self, unit):
         """Return the :class:`~.metrics.ErrorStats` so far (None before any sample)."""
@@ -104,6 +132,22 @@ class CausalChattering:
                 self._start()
             return
         self._filter((float(value),))
+
+    def add_batch(self, times_ns, values):
+        """Add effort samples at once (as :meth:`add` for each; non-finite skipped)."""
+        finite = np.isfinite(values)
+        if not finite.all():
+            times_ns, values = times_ns[finite], values[finite]
+        k, n = 0, int(values.size)
+        while k < n and self.sos is None:  # the sample time is learnt sample by sample
+            self.add(int(times_ns[k]), float(values[k]))
+            k += 1
+        if k < n:
+            # sosfilt runs the same recursion as _filter, in C, from the state kept.
+            out, state = sosfilt(self.sos, values[k:], zi=np.asarray(self.state, dtype=float))
+            self.state = state.tolist()
+            self.count += n - k
+            self.sum_abs += float(np.sum(np.abs(out)))
 
     def _start(self):
         steps = np.diff(np.asarray(self._times, dtype=np.int64)) * 1e-9
@@ -164,6 +208,29 @@ class _Decimated:
                 self.times, self.values = self.times[::2], self.values[::2]
                 self.stride *= 2
         self.seen += 1
+
+    def add_batch(self, times_ns, rows):
+        """Add samples at once: the samples :meth:`add` would keep, one call per halving."""
+        k, m = 0, len(times_ns)
+        while k < m:
+            first = k + (-self.seen) % self.stride
+            picks = np.arange(first, m, self.stride)
+            room = self.limit - len(self.times)
+            if picks.size < room:
+                self._keep(times_ns, rows, picks)
+                self.seen += m - k
+                return
+            picks = picks[:room]
+            self._keep(times_ns, rows, picks)
+            self.times, self.values = self.times[::2], self.values[::2]
+            self.stride *= 2
+            last = int(picks[-1])
+            self.seen += last + 1 - k
+            k = last + 1
+
+    def _keep(self, times_ns, rows, picks):
+        self.times.extend(times_ns[picks].tolist())
+        self.values.extend(rows[picks].copy())  # copies: the batch itself is not kept
 
 
 class StreamingEvaluator:
@@ -293,6 +360,84 @@ class StreamingEvaluator:
             elif len(self._waiting) > self.max_waiting:
                 self._waiting.pop(0)
                 self.left_out += 1
+
+    def add_measurements(self, times_ns, joint_names, position, effort=None):
+        """
+        Take measurements of the same joints at once (as :meth:`add_measurement` each).
+
+        Parameters
+        ----------
+        times_ns : numpy.ndarray of int64, shape (n,)
+        joint_names : sequence of str
+            The names of the columns (the same in every measurement of the batch).
+        position : numpy.ndarray, shape (n, k)
+        effort : numpy.ndarray, shape (n, ke), optional
+
+        Against trajectory goals a batch in time order is scored in numpy, one goal in
+        force at a time (the first measurement of each goal goes the per-message way: it
+        starts the goal from the state measured then); the statistics are those of one
+        message at a time, to rounding. Set-points, and batches out of time order, are
+        taken one message at a time.
+        """
+        times_ns = np.asarray(times_ns, dtype=np.int64)
+        n = int(times_ns.size)
+        if n == 0:
+            return
+        goals = self.kind == 'trajectory' or (self.kind is None and self._unreceived)
+        if not goals or n < 2 or np.any(times_ns[1:] < times_ns[:-1]) or (
+                self.names is not None and max(self._meas_columns) >= position.shape[1]):
+            for k in range(n):
+                self.add_measurement(int(times_ns[k]), joint_names, position[k],
+                                     None if effort is None else effort[k])
+            return
+        self.add_measurement(int(times_ns[0]), joint_names, position[0],
+                             None if effort is None else effort[0])
+        if max(self._meas_columns) >= position.shape[1]:
+            for k in range(1, n):
+                self.add_measurement(int(times_ns[k]), joint_names, position[k],
+                                     None if effort is None else effort[k])
+            return
+        # The goal in force at each measurement (times ascending: the index only grows);
+        # the timeline now starts with the goal in force at the first one, if any.
+        activations = np.array([entry[0] for entry in self._timeline], dtype=np.int64)
+        index = np.searchsorted(activations, times_ns, side='right') - 1
+        values = np.asarray(position, dtype=float)[:, self._meas_columns]
+        efforts = None
+        if effort is not None:
+            effort = np.asarray(effort, dtype=float)
+            efforts = np.full(values.shape, np.nan)
+            for j, c in enumerate(self._meas_columns):
+                if c < effort.shape[1]:
+                    efforts[:, j] = effort[:, c]
+        starts = set((np.flatnonzero(index[1:] != index[:-1]) + 1).tolist())
+        bounds = sorted(starts | {1}) + [n]
+        self.measurements += n - 1
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if a in starts:  # a later goal comes into force: start it as one message would
+                self._measure_goal(int(times_ns[a]), joint_names, position[a],
+                                   None if effort is None else effort[a])
+                a += 1
+            if a < b:
+                self._measure_run(times_ns[a:b], values[a:b],
+                                  None if efforts is None else efforts[a:b], index[a] >= 0)
+
+    def _measure_run(self, t, values, efforts, in_force):
+        """Score measurements under the goal in force (``self._timeline[0]``, started)."""
+        reference = None
+        if in_force:
+            reference = _goal_value(self._timeline[0][1], t, self.interp or 'linear')
+        finite = np.isfinite(values)
+        seen = finite.any(axis=0)
+        columns = np.arange(values.shape[1])
+        last = values[values.shape[0] - 1 - np.argmax(finite[::-1], axis=0), columns]
+        first = values[np.argmax(finite, axis=0), columns]
+        self._first_finite = np.where(np.isnan(self._first_finite) & seen, first,
+                                      self._first_finite)
+        self._last_finite = np.where(seen, last, self._last_finite)
+        if reference is None:
+            self.left_out += int(t.size)
+            return
+        self._score_batch(t, values, reference, efforts)
 
     # -- trajectory goals ---------------------------------------------------------------
     def _measure_goal(self, t, names, position, effort):
@@ -424,6 +569,25 @@ class StreamingEvaluator:
             for j, u in enumerate(row.tolist()):
                 self.chattering[j].add(t, u)
             self._effort_plot.add(t, row)
+
+    def _score_batch(self, t, values, reference, efforts):
+        scored = np.isfinite(reference).any(axis=1)
+        if not scored.all():
+            self.left_out += int(np.count_nonzero(~scored))
+            t, values, reference = t[scored], values[scored], reference[scored]
+            efforts = None if efforts is None else efforts[scored]
+            if not t.size:
+                return
+        error = reference - values
+        finite = np.isfinite(error)
+        for j, stats in enumerate(self.stats):
+            column = error[:, j]
+            stats.add_batch(column if finite[:, j].all() else column[finite[:, j]])
+        self._plot.add_batch(t, error)
+        if efforts is not None:
+            for j, chattering in enumerate(self.chattering):
+                chattering.add_batch(t, efforts[:, j])
+            self._effort_plot.add_batch(t, efforts)
 
     # -- results ------------------------------------------------------------------------
     def finish(self):

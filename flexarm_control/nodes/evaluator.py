@@ -4,7 +4,8 @@ Evaluator node: evaluate one bag, or topics live, and publish the metrics (latch
 ``mode: bag`` (default) evaluates ``bag_path`` once; ``mode: live`` subscribes to the
 reference and measured topics and evaluates them as they arrive, in bounded memory
 (:mod:`flexarm_control.nodes.live_evaluation`: its own parameters ``metrics_rate``,
-``idle_timeout``, ``end_on_clock``, ``exit_when_done`` and the ``~/finish`` service).
+``idle_timeout``, ``end_on_clock``, ``exit_when_done``, ``batch_size`` and the ``~/finish``
+service).
 
 It takes the options of ``flexarm evaluate`` as parameters, with the same names as the
 Python keywords (:mod:`flexarm_control.evaluation.options`; all read at start-up)::

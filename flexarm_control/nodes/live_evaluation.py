@@ -18,14 +18,23 @@ Supported live: a reference that is a ``JointTrajectory`` (goals) or a ``JointSt
 none), on the stamp clock (``time_source: receive`` is the arrival time at this node).
 Lost measurements are estimated from gaps in the measured stamps (a step longer than 1.5
 sample times) and reported.
+
+The measurements are taken as raw bytes and only buffered in the subscription callback;
+every ``batch_size`` messages, on the end-of-stream timer (every 0.05 s), before a
+reference message and before any result, the buffer is decoded at once
+(:func:`~flexarm_control.evaluation.joint_state_batch.decode_joint_states`) and folded
+into the statistics in numpy (:meth:`.StreamingEvaluator.add_measurements`): one Python
+step per message is what limits the rate a node takes, so the callback does no more.
 """
 
 import os
 import time
 
+import numpy as np
 from rclpy.clock import Clock, ClockType
 
 from flexarm_control.evaluation.errors import BagError
+from flexarm_control.evaluation.joint_state_batch import decode_joint_states
 from flexarm_control.evaluation.pipeline import PROJECT_DEFAULTS
 from flexarm_control.evaluation.report import format_table, write_reports, write_tables
 from flexarm_control.evaluation.results import save_results
@@ -90,6 +99,10 @@ class LiveSession:
         self.exit_when_done = declare_checked(
             node, 'exit_when_done', True, 'live: exit once the final result is out',
             read_only=True)
+        self.batch_size = declare_checked(
+            node, 'batch_size', 500, 'live: measurements buffered before they are decoded '
+            'and scored together (also every 0.05 s)', minimum=1, maximum=100000,
+            read_only=True)
         reference = options.get('reference') or PROJECT_DEFAULTS['reference']
         measured = options.get('measured') or PROJECT_DEFAULTS['measured']
         self.reference_topic, self.reference_field = _split(reference, 'reference')
@@ -118,6 +131,9 @@ class LiveSession:
         self.first_arrival = None
         self._last_clock = None
         self._clock_changed = None
+        self._pending = []          # raw measurements not yet scored
+        self._arrivals = []         # their arrival (monotonic s)
+        self._received_ns = []      # their arrival on the node clock (time_source receive)
         self._create_interfaces()
 
     def _create_interfaces(self):
@@ -171,6 +187,7 @@ class LiveSession:
         return self.node.get_clock().now().nanoseconds
 
     def _on_trajectory(self, msg):
+        self._flush()  # the measurements before this goal are scored without it
         if len(set(msg.joint_names)) != len(msg.joint_names):
             self.rejected += 1  # names a joint twice: refused as the offline evaluator does
             return
@@ -181,6 +198,7 @@ class LiveSession:
                              list(msg.joint_names), points)
 
     def _on_setpoint(self, data):
+        self._flush()
         try:
             sample = decode_joint_state(data)
         except WireFormatError:
@@ -198,39 +216,63 @@ class LiveSession:
             self._fail(exc)
 
     def _on_measured(self, data):
-        try:
-            sample = decode_joint_state(data)
-        except WireFormatError:
-            self.rejected += 1
-            return
-        self._last_measurement = time.monotonic()
-        if self.first_arrival is None:
-            self.first_arrival = self._last_measurement
-        stamp = stamp_to_ns(sample.sec, sample.nanosec)
-        self._count_gaps(stamp)
-        values = getattr(sample, self.measured_field)
-        if len(values) != len(sample.names) or len(set(sample.names)) != len(sample.names):
-            self.rejected += 1
-            return
-        effort = sample.effort if self.use_effort and sample.effort else None
-        try:
-            self.stream.add_measurement(self._now_ns() if self.receive_clock else stamp,
-                                        sample.names, values, effort)
-        except BagError as exc:
-            self._fail(exc)
+        self._pending.append(data)
+        self._arrivals.append(time.monotonic())
+        if self.receive_clock:
+            self._received_ns.append(self._now_ns())
+        if len(self._pending) >= self.batch_size:
+            self._flush()
 
-    def _count_gaps(self, stamp):
-        last, self._last_stamp = self._last_stamp, stamp
-        if last is None or stamp <= last:
+    def _flush(self):
+        """Decode and score the buffered measurements, in arrival order."""
+        if not self._pending:
             return
-        step = stamp - last
+        payloads, arrivals, received = self._pending, self._arrivals, self._received_ns
+        self._pending, self._arrivals, self._received_ns = [], [], []
+        if self.done:
+            return  # the result is out: nothing more is scored
+        k = 0
+        for run in decode_joint_states(payloads):
+            if isinstance(run, WireFormatError):
+                self.rejected += 1
+                k += 1
+                continue
+            m = len(run)
+            if self.first_arrival is None:
+                self.first_arrival = arrivals[k]
+            self._last_measurement = arrivals[k + m - 1]
+            self._count_gaps(run.stamps_ns)
+            values = getattr(run, self.measured_field)
+            names = run.names
+            if values.shape[1] != len(names) or len(set(names)) != len(names):
+                self.rejected += m
+                k += m
+                continue
+            effort = run.effort if self.use_effort and run.effort.shape[1] else None
+            times = (np.array(received[k:k + m], dtype=np.int64) if self.receive_clock
+                     else run.stamps_ns)
+            k += m
+            try:
+                self.stream.add_measurements(times, names, values, effort)
+            except BagError as exc:
+                self._fail(exc)
+                return
+
+    def _count_gaps(self, stamps):
+        """Count the samples a step longer than 1.5 sample times implies were lost."""
+        last, self._last_stamp = self._last_stamp, int(stamps[-1])
+        steps = np.diff(stamps) if last is None else np.diff(stamps, prepend=last)
+        steps = steps[steps > 0]
         if self._sample_step is None:
-            self._steps.append(step)
-            if len(self._steps) >= 16:
-                self._sample_step = sorted(self._steps)[len(self._steps) // 2]
-            return
-        if step > 1.5 * self._sample_step:
-            self.lost_estimate += int(round(step / self._sample_step)) - 1
+            need = 16 - len(self._steps)
+            self._steps.extend(steps[:need].tolist())
+            steps = steps[need:]
+            if len(self._steps) < 16:
+                return
+            self._sample_step = sorted(self._steps)[len(self._steps) // 2]
+        gaps = steps[steps > 1.5 * self._sample_step]
+        if gaps.size:
+            self.lost_estimate += int(np.sum(np.round(gaps / self._sample_step) - 1))
 
     def _on_clock(self, msg):
         value = stamp_to_ns(msg.clock.sec, msg.clock.nanosec)
@@ -239,6 +281,7 @@ class LiveSession:
             self._clock_changed = time.monotonic()
 
     def _on_finish(self, request, response):
+        self._flush()
         self._finish('finish requested (~/finish)')
         response.success = self.result is not None
         response.message = (self._summary() if self.result is not None
@@ -249,12 +292,14 @@ class LiveSession:
     def _publish_progress(self):
         if self.done:
             return
+        self._flush()
         try:
             self._publish(self.stream.result(), 'live (running)')
         except BagError:
             pass  # nothing evaluable yet
 
     def _check_end(self):
+        self._flush()
         if self.done or self.idle_timeout <= 0:
             return
         now = time.monotonic()
@@ -281,6 +326,7 @@ class LiveSession:
     def _finish(self, why):
         if self.done:
             return
+        self._flush()
         logger = self.node.get_logger()
         try:
             self.result = self.stream.finish()
