@@ -4,22 +4,36 @@ Replay throughput: the bag player at an unlimited rate, the reader, the live eva
 Writes a 1 kHz JointState bag (6 joints, 30 s by default, plus one reference
 trajectory), then measures in the same run:
 
-* the offline reader: ``BagSource.ordered_batches`` over every topic (the player's read
-  path, messages/s) and the full offline evaluation (``evaluate_bag``);
-* ``bag_player`` at rate 0 (as fast as possible) into a live ``evaluator`` in the same
-  process: messages/s published, and the messages/s the live evaluator took (first to
-  last measurement);
-* the streaming core alone (no ROS): messages/s fed to ``StreamingEvaluator``.
+* the offline reader: ``BagSource.ordered_batches`` over every topic (messages/s), the
+  player's read path (``Playback.messages``: one Python step per message) and the full
+  offline evaluation (``evaluate_bag``);
+* the streaming core alone (no ROS, decoding included): the batches the live evaluator
+  scores (``decode_joint_states`` + ``StreamingEvaluator.add_measurements``, 500 at a
+  time) and, for comparison, one message at a time (``add_measurement``);
+* ``bag_player`` at rate 0 (as fast as possible, lossless: keep-all, reliable) in this
+  process into a live ``evaluator`` in its own process: messages/s from the first publish
+  until every message was acknowledged, and the messages/s the live evaluator took (first
+  to last measurement); its final statistics are compared with the offline evaluation.
 
-Run in the environment: ``python benchmarks/replay_throughput.py [--seconds 30]``.
+Run in the environment: ``python benchmarks/replay_throughput.py [--seconds 30]
+[--json F]``; ``--json`` writes ``player_msgs_per_s``, ``live_evaluator_msgs_per_s``,
+``streaming_core_msgs_per_s``, ``reader_msgs_per_s`` and the other figures.
 """
 
 import argparse
 import os
+import subprocess
+import sys
 import tempfile
 import time
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _report import add_json_option, print_table, write_json  # noqa: E402
+
+#: Measurements the live evaluator scores together (its batch_size default).
+BATCH = 500
 
 
 def write_bag(path, seconds, joints=6):
@@ -56,20 +70,104 @@ def write_bag(path, seconds, joints=6):
     return n + 1
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--seconds', type=float, default=30.0)
-    args = parser.parse_args()
+def _goal_points(message):
+    return [(int(p.time_from_start.sec) * 10 ** 9 + int(p.time_from_start.nanosec),
+             p.positions, p.velocities, p.effort, p.accelerations) for p in message.points]
+
+
+def streaming_core(bag, batched):
+    """Return messages/s of the streaming core fed the bag (decoding included)."""
+    from flexarm_control.evaluation.bag_source import open_bag
+    from flexarm_control.evaluation.joint_state_batch import decode_joint_states
+    from flexarm_control.evaluation.streaming_metrics import StreamingEvaluator
+    from flexarm_control.ros_interface.wire_format import decode_joint_state
+    from flexarm_control.timing import stamp_to_ns
+    stream = StreamingEvaluator()
+    with open_bag(bag) as source:
+        decode = source.deserializer('trajectory_msgs/msg/JointTrajectory')
+        batches = list(source.ordered_batches(['/reference_trajectory', '/joint_states']))
+    total = sum(t.size for t, _, _ in batches)
+    pending = []
+
+    def flush():
+        for run in decode_joint_states(pending):
+            stream.add_measurements(run.stamps_ns, run.names, run.position,
+                                    run.effort if run.effort.shape[1] else None)
+        pending.clear()
+
+    t0 = time.perf_counter()
+    for _, which, payloads in batches:
+        for w, payload in zip(which.tolist(), payloads):
+            if w == 0:
+                flush()
+                goal = decode(payload)
+                stream.add_goal(0, goal.joint_names, _goal_points(goal))
+            elif batched:
+                pending.append(payload)
+                if len(pending) >= BATCH:
+                    flush()
+            else:
+                s = decode_joint_state(payload)
+                stream.add_measurement(stamp_to_ns(s.sec, s.nanosec), s.names, s.position,
+                                       s.effort)
+    flush()
+    stream.finish()
+    return total / (time.perf_counter() - t0)
+
+
+def live_replay(bag, total):
+    """Play the bag (this process) into a live evaluator (its own process)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
-    from flexarm_control.evaluation.bag_source import open_bag
-    from flexarm_control.evaluation.pipeline import evaluate_bag
-    from flexarm_control.evaluation.streaming_metrics import StreamingEvaluator
+    from flexarm_control.evaluation.results import load_results
     from flexarm_control.experiments.domains import hold_domain_id
     from flexarm_control.nodes.bag_player import BagPlayerNode
-    from flexarm_control.ros_interface.wire_format import decode_joint_state
-    from flexarm_control.timing import stamp_to_ns
+    domain = hold_domain_id()
+    results = os.path.join(os.path.dirname(bag), 'live.json')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    live_proc = subprocess.Popen(
+        [sys.executable, '-m', 'flexarm_control.nodes.evaluator', '--ros-args', '-p',
+         'mode:=live', '-p', 'idle_timeout:=2.0', '-p', 'metrics_rate:=0.0', '-p',
+         f'save_results:={results}'], env=env, stdout=subprocess.DEVNULL,
+        stderr=open(os.environ.get('REPLAY_BENCH_LOG', os.devnull), 'w'))
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    try:
+        player = BagPlayerNode(context=ctx, parameter_overrides=[
+            Parameter('bag_path', value=bag), Parameter('rate', value=0.0),
+            Parameter('wait_for_subscribers', value=1),
+            Parameter('wait_topic', value='/joint_states')])
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(player)
+        while not player.finished():
+            executor.spin_once(timeout_sec=0.05)
+        figures = {'player_msgs_per_s': player.published / player.acknowledged_seconds,
+                   'player_publish_loop_msgs_per_s': player.published / player.play_seconds,
+                   'player_retried_publishes': sum(p.failures
+                                                   for p in player._topic_publishers)}
+        player.close()
+        player.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+        live_proc.wait(timeout=600)
+    record = load_results(results)
+    settings = record.get('settings', {})
+    received = int(settings.get('measurements', 0))
+    figures['live_evaluator_msgs_per_s'] = received / max(
+        float(settings.get('arrival_seconds', 0.0)), 1e-9)
+    figures['live_measurements_not_received'] = total - 1 - received
+    return figures, record
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--seconds', type=float, default=30.0)
+    add_json_option(parser)
+    args = parser.parse_args()
+    from flexarm_control.evaluation.bag_source import open_bag
+    from flexarm_control.evaluation.pipeline import evaluate_bag
+    from flexarm_control.evaluation.playback import open_playback
     with tempfile.TemporaryDirectory() as tmp:
         bag = os.path.join(tmp, 'bag')
         total = write_bag(bag, args.seconds)
@@ -77,72 +175,44 @@ def main():
         t0 = time.perf_counter()
         with open_bag(bag) as source:
             count = sum(t.size for t, _, _ in source.ordered_batches(names))
-        reader = count / (time.perf_counter() - t0)
+        figures = {'messages': total, 'reader_msgs_per_s': count / (time.perf_counter() - t0)}
         t0 = time.perf_counter()
-        evaluate_bag(bag, kinematics='none')
-        offline = total / (time.perf_counter() - t0)
-        # The streaming core alone (decoding included).
-        stream = StreamingEvaluator()
-        with open_bag(bag) as source:
-            decode = source.deserializer('trajectory_msgs/msg/JointTrajectory')
-            batches = list(source.ordered_batches(['/reference_trajectory', '/joint_states']))
+        with open_playback(bag) as playback:
+            count = sum(1 for _ in playback.messages())
+        figures['playback_read_msgs_per_s'] = count / (time.perf_counter() - t0)
         t0 = time.perf_counter()
-        for _, which, payloads in batches:
-            for w, payload in zip(which.tolist(), payloads):
-                if w == 0:
-                    m = decode(payload)
-                    stream.add_goal(0, m.joint_names, [
-                        (int(p.time_from_start.sec) * 10 ** 9 + int(p.time_from_start.nanosec),
-                         p.positions, p.velocities, p.effort, p.accelerations)
-                        for p in m.points])
-                else:
-                    s = decode_joint_state(payload)
-                    stream.add_measurement(stamp_to_ns(s.sec, s.nanosec), s.names, s.position,
-                                           s.effort)
-        stream.finish()
-        core = total / (time.perf_counter() - t0)
-        # The live evaluator in its own process (as in a graph); the player here.
-        import json
-        import subprocess
-        import sys
-        domain = hold_domain_id()
-        results = os.path.join(tmp, 'live.json')
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-        live_proc = subprocess.Popen(
-            [sys.executable, '-m', 'flexarm_control.nodes.evaluator', '--ros-args', '-p',
-             'mode:=live', '-p', 'idle_timeout:=2.0', '-p', 'metrics_rate:=0.0', '-p',
-             f'save_results:={results}'], env=env, stdout=subprocess.DEVNULL,
-            stderr=open(os.environ.get('REPLAY_BENCH_LOG', os.devnull), 'w'))
-        ctx = rclpy.context.Context()
-        rclpy.init(context=ctx, domain_id=domain)
-        player = BagPlayerNode(context=ctx, parameter_overrides=[
-            Parameter('bag_path', value=bag), Parameter('rate', value=0.0),
-            Parameter('wait_for_subscribers', value=1), Parameter('wait_topic',
-                                                                  value='/joint_states')])
-        executor = SingleThreadedExecutor(context=ctx)
-        executor.add_node(player)
-        while not player.finished():
-            executor.spin_once(timeout_sec=0.05)
-        played = player.published / player.play_seconds
-        player.close()
-        player.destroy_node()
-        rclpy.shutdown(context=ctx)
-        live_proc.wait(timeout=600)
-        with open(results) as f:
-            record = json.load(f)
-        record = record[0] if isinstance(record, list) else record
-        settings = record.get('settings', {})
-        received = int(settings.get('measurements', 0))
-        took = received / max(float(settings.get('arrival_seconds', 0.0)), 1e-9)
-        lost = total - 1 - received
-    print(f'bag: {total} messages (1 kHz JointState, 6 joints, {args.seconds:g} s)')
-    print(f'offline reader (ordered_batches, every topic): {reader:12,.0f} messages/s')
-    print(f'offline evaluation (evaluate_bag):            {offline:12,.0f} messages/s')
-    print(f'bag_player, rate unlimited (one process):     {played:12,.0f} messages/s '
-          f'(player / reader {played / reader:.3f})')
-    print(f'live evaluator, fed by the player:             {took:12,.0f} messages/s '
-          f'({lost} of {total - 1} measurements not received)')
-    print(f'streaming core alone (no ROS, decoding incl.): {core:12,.0f} messages/s')
+        offline = evaluate_bag(bag, kinematics='none').result
+        figures['offline_evaluation_msgs_per_s'] = total / (time.perf_counter() - t0)
+        figures['streaming_core_msgs_per_s'] = streaming_core(bag, batched=True)
+        figures['streaming_core_per_message_msgs_per_s'] = streaming_core(bag, batched=False)
+        live, record = live_replay(bag, total)
+        figures.update(live)
+        differences = [abs(record['signals'][joint][key] - getattr(stats, key))
+                       / max(abs(getattr(stats, key)), 1e-300)
+                       for joint, stats in offline.signals.items()
+                       for key in ('max', 'rms', 'ei', 'mean', 'std')]
+        figures['live_vs_offline_max_relative_difference'] = max(differences)
+    print(f'bag: {total} messages (1 kHz JointState, 6 joints, {args.seconds:g} s)\n')
+    f = figures
+    print_table(('path', 'messages/s', 'note'), [
+        ('offline reader (ordered_batches, every topic)', f'{f["reader_msgs_per_s"]:,.0f}',
+         'baseline'),
+        ('player read path (Playback.messages)', f'{f["playback_read_msgs_per_s"]:,.0f}', ''),
+        ('offline evaluation (evaluate_bag)', f'{f["offline_evaluation_msgs_per_s"]:,.0f}', ''),
+        ('streaming core, batches of 500 (no ROS)', f'{f["streaming_core_msgs_per_s"]:,.0f}',
+         'decoding included'),
+        ('streaming core, one message at a time',
+         f'{f["streaming_core_per_message_msgs_per_s"]:,.0f}', 'decoding included'),
+        ('bag_player, rate unlimited, until acknowledged', f'{f["player_msgs_per_s"]:,.0f}',
+         f'publish loop alone {f["player_publish_loop_msgs_per_s"]:,.0f}; '
+         f'{f["player_retried_publishes"]} publishes retried (history full)'),
+        ('live evaluator (own process), fed by the player',
+         f'{f["live_evaluator_msgs_per_s"]:,.0f}',
+         f'{f["live_measurements_not_received"]} of {total - 1} not received; statistics '
+         f'vs offline: max relative difference '
+         f'{f["live_vs_offline_max_relative_difference"]:.1e}'),
+    ])
+    write_json(args.json, figures)
 
 
 if __name__ == '__main__':

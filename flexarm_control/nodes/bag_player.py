@@ -385,6 +385,8 @@ class BagPlayerNode(Node):
                 break
         self.play_seconds = time.monotonic() - self.play_started
         self._wait_for_acknowledgements()
+        # Published and held by every reliable subscriber: what a lossless rate counts.
+        self.acknowledged_seconds = time.monotonic() - self.play_started
         stats = self.timing.summary()
         text = (f'played {self.published} messages of {self.bag_path}'
                 + (f' ({self.loops} loops)' if self.loop else '')
