@@ -32,7 +32,7 @@ from flexarm_control.evaluation.metrics import (
     _highpass, ErrorStats, EvaluationResult, seconds_since)
 from scipy.signal import sosfilt
 
-__all__ = ['RunningStats', 'CausalChattering', 'StreamingEvaluator']
+__all__ = ['RunningStats', 'CausalChattering', 'StampGaps', 'StreamingEvaluator']
 
 
 class RunningStats:
@@ -191,6 +191,42 @@ class CausalChattering:
         return None if self.count == 0 else self.sum_abs / self.count
 
 
+class StampGaps:
+    """
+    Measurements lost, estimated from gaps in the stamps of a stream.
+
+    The sample time is the median of the first ``learn`` positive steps; after that, a
+    step longer than 1.5 sample times counts ``round(step / sample time) - 1`` lost
+    samples. Steps back in time or of zero are not gaps.
+    """
+
+    def __init__(self, learn=16):
+        self.learn = int(learn)
+        self.lost = 0
+        self.sample_step = None
+        self._steps = []
+        self._last = None
+
+    def add(self, stamps_ns):
+        """Take the next stamps (int64 ns, in arrival order)."""
+        stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
+        if not stamps_ns.size:
+            return
+        last, self._last = self._last, int(stamps_ns[-1])
+        steps = np.diff(stamps_ns) if last is None else np.diff(stamps_ns, prepend=last)
+        steps = steps[steps > 0]
+        if self.sample_step is None:
+            need = self.learn - len(self._steps)
+            self._steps.extend(steps[:need].tolist())
+            steps = steps[need:]
+            if len(self._steps) < self.learn:
+                return
+            self.sample_step = sorted(self._steps)[len(self._steps) // 2]
+        gaps = steps[steps > 1.5 * self.sample_step]
+        if gaps.size:
+            self.lost += int(np.sum(np.round(gaps / self.sample_step) - 1))
+
+
 class _Decimated:
     """At most ``limit`` samples of a series: every ``stride``-th, stride doubling."""
 
@@ -227,6 +263,13 @@ class _Decimated:
             last = int(picks[-1])
             self.seen += last + 1 - k
             k = last + 1
+
+    def arrays(self, columns):
+        """Return the kept times (int64) and rows (``(n, columns)``; none: ``(0, columns)``)."""
+        times = np.asarray(self.times, dtype=np.int64)
+        if not times.size:
+            return times, np.zeros((0, columns))
+        return times, np.array(self.values, dtype=float).reshape(times.size, -1)
 
     def _keep(self, times_ns, rows, picks):
         self.times.extend(times_ns[picks].tolist())
@@ -617,11 +660,8 @@ class StreamingEvaluator:
             if value is not None:
                 chattering[name] = value
         origin = self.first_ns if self.first_ns is not None else 0
-        times = np.asarray(self._plot.times, dtype=np.int64)
-        errors = np.array(self._plot.values, dtype=float).reshape(times.size, -1)
-        effort_times = np.asarray(self._effort_plot.times, dtype=np.int64)
-        efforts = np.array(self._effort_plot.values, dtype=float).reshape(
-            effort_times.size, -1)
+        times, errors = self._plot.arrays(len(self.names))
+        effort_times, efforts = self._effort_plot.arrays(len(self.names))
         return EvaluationResult(
             signals=signals, chattering=chattering, chattering_unit=str(self.effort_unit),
             chattering_cutoff_hz=self.cutoff_hz,

@@ -38,7 +38,7 @@ from flexarm_control.evaluation.joint_state_batch import decode_joint_states
 from flexarm_control.evaluation.pipeline import PROJECT_DEFAULTS
 from flexarm_control.evaluation.report import format_table, write_reports, write_tables
 from flexarm_control.evaluation.results import save_results
-from flexarm_control.evaluation.streaming_metrics import StreamingEvaluator
+from flexarm_control.evaluation.streaming_metrics import StampGaps, StreamingEvaluator
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.parameters import declare_checked, ParameterError
 from flexarm_control.ros_interface.wire_format import decode_joint_state, WireFormatError
@@ -123,10 +123,7 @@ class LiveSession:
         self.result = None
         self.done = False
         self.rejected = 0
-        self._steps = []
-        self._last_stamp = None
-        self.lost_estimate = 0
-        self._sample_step = None
+        self.gaps = StampGaps()
         self._last_measurement = None
         self.first_arrival = None
         self._last_clock = None
@@ -241,7 +238,7 @@ class LiveSession:
             if self.first_arrival is None:
                 self.first_arrival = arrivals[k]
             self._last_measurement = arrivals[k + m - 1]
-            self._count_gaps(run.stamps_ns)
+            self.gaps.add(run.stamps_ns)
             values = getattr(run, self.measured_field)
             names = run.names
             if values.shape[1] != len(names) or len(set(names)) != len(names):
@@ -257,22 +254,6 @@ class LiveSession:
             except BagError as exc:
                 self._fail(exc)
                 return
-
-    def _count_gaps(self, stamps):
-        """Count the samples a step longer than 1.5 sample times implies were lost."""
-        last, self._last_stamp = self._last_stamp, int(stamps[-1])
-        steps = np.diff(stamps) if last is None else np.diff(stamps, prepend=last)
-        steps = steps[steps > 0]
-        if self._sample_step is None:
-            need = 16 - len(self._steps)
-            self._steps.extend(steps[:need].tolist())
-            steps = steps[need:]
-            if len(self._steps) < 16:
-                return
-            self._sample_step = sorted(self._steps)[len(self._steps) // 2]
-        gaps = steps[steps > 1.5 * self._sample_step]
-        if gaps.size:
-            self.lost_estimate += int(np.sum(np.round(gaps / self._sample_step) - 1))
 
     def _on_clock(self, msg):
         value = stamp_to_ns(msg.clock.sec, msg.clock.nanosec)
@@ -362,6 +343,11 @@ class LiveSession:
         if written:
             logger.info(f'reports written to {", ".join(written)}')
         self._publish(self.result, 'live')
+
+    @property
+    def lost_estimate(self):
+        """Return the measurements the stamp gaps say were lost."""
+        return self.gaps.lost
 
     def finished(self):
         """Return True once the final result is out and the node may exit."""
