@@ -408,19 +408,23 @@ class StreamingEvaluator:
         """
         Take measurements of the same joints at once (as :meth:`add_measurement` each).
 
-        Parameters
-        ----------
-        times_ns : numpy.ndarray of int64, shape (n,)
-        joint_names : sequence of str
-            The names of the columns (the same in every measurement of the batch).
-        position : numpy.ndarray, shape (n, k)
-        effort : numpy.ndarray, shape (n, ke), optional
-
         Against trajectory goals a batch in time order is scored in numpy, one goal in
         force at a time (the first measurement of each goal goes the per-message way: it
         starts the goal from the state measured then); the statistics are those of one
         message at a time, to rounding. Set-points, and batches out of time order, are
         taken one message at a time.
+
+        Parameters
+        ----------
+        times_ns : numpy.ndarray of int64, shape (n,)
+            The measurements' times.
+        joint_names : sequence of str
+            The names of the columns (the same in every measurement of the batch).
+        position : numpy.ndarray, shape (n, k)
+            The measured values, one row per measurement.
+        effort : numpy.ndarray, shape (n, ke), optional
+            The measured efforts (chattering), columns as the names.
+
         """
         times_ns = np.asarray(times_ns, dtype=np.int64)
         n = int(times_ns.size)

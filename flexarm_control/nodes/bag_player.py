@@ -58,7 +58,7 @@ from flexarm_control.nodes.bag_recorder import message_class
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.node_main import run_node, stop_requested
 from flexarm_control.ros_interface.parameters import declare_checked, ParameterError
-from flexarm_control.ros_interface.publishing import GuardedPublisher
+from flexarm_control.ros_interface.publishing import GuardedPublisher, PUBLISH_ERRORS
 from flexarm_control.timing import stamp_to_ns
 from flexarm_msgs.msg import JointCommand
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -349,10 +349,22 @@ class BagPlayerNode(Node):
         lockstep = self._lockstep_index
         rate = self.rate
         self.play_started = time.monotonic()
+        unlimited = rate <= 0 and lockstep is None and self._clock_pub is None
         while True:
             wall0, bag0 = None, None
             bag_previous = None
             pending_stamp = None
+            if unlimited:
+                played = self._play_unlimited()
+                if played is None:
+                    return
+                self.loops += 1
+                if not played:
+                    logger.warning('nothing to play after the start offset')
+                    break
+                if not self.loop:
+                    break
+                continue
             for log_ns, index, payload in self.playback.messages():
                 if self._stop.is_set() or stop_requested():
                     return
@@ -396,6 +408,34 @@ class BagPlayerNode(Node):
                    if lockstep is not None else ''))
         logger.info(text)
         self._sleep(self.linger)
+
+    def _play_unlimited(self):
+        """
+        Play one pass at rate 0 without lockstep or /clock; return the count (None: stop).
+
+        Nothing is waited for, so the loop only publishes: the stop request is looked at
+        every 256 messages, and a sample the middleware refuses (a keep-all history full
+        of samples a slow subscriber has not taken) goes to the guarded publisher, which
+        counts it and retries until it is taken.
+        """
+        guarded = self._topic_publishers
+        publish = [p.publisher.publish for p in guarded]
+        stop = self._stop.is_set
+        count = 0
+        try:
+            for _, index, payload in self.playback.messages():
+                try:
+                    publish[index](payload)
+                except PUBLISH_ERRORS:
+                    guarded[index].failures += 1
+                    if not guarded[index].publish(payload):
+                        return None
+                count += 1
+                if not count & 255 and (stop() or stop_requested()):
+                    return None
+        finally:
+            self.published += count
+        return count
 
     def _wait_for_acknowledgements(self):
         """Wait until reliable subscribers hold every message (a writer's queue dies with it)."""
