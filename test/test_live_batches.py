@@ -273,3 +273,44 @@ def test_batches_of_a_bag_equal_the_offline_evaluation(tmp_path):
             assert_allclose(getattr(live.signals[joint], key),
                             getattr(offline.signals[joint], key), rtol=1e-9, atol=1e-15)
         assert live.signals[joint].samples == offline.signals[joint].samples
+
+
+# -- the live session's buffer ---------------------------------------------------------------
+
+def test_live_session_buffers_decodes_and_scores_as_the_stream_would(context):
+    # The callbacks called directly (no graph traffic): batches of 7, a malformed message,
+    # one with two values for three names, and a gap of 3 lost samples in the stamps.
+    from rclpy.parameter import Parameter
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    from flexarm_control.nodes.evaluator import Evaluator
+    evaluator = Evaluator(context=context, parameter_overrides=[
+        Parameter('mode', value='live'), Parameter('batch_size', value=7),
+        Parameter('metrics_rate', value=0.0), Parameter('exit_when_done', value=False)])
+    try:
+        live = evaluator.live
+        goal = JointTrajectory(joint_names=list(JOINTS))
+        for ms, value in ((0, 0.0), (300, 1.0)):
+            point = JointTrajectoryPoint(positions=[value, -value, 0.5 * value])
+            point.time_from_start.nanosec = ms * PERIOD
+            goal.points.append(point)
+        live._on_trajectory(goal)
+        expected = StreamingEvaluator()
+        expected.add_goal(0, JOINTS, [(0, [0.0, 0.0, 0.0], [], [], []),
+                                      (300 * PERIOD, [1.0, -1.0, 0.5], [], [], [])])
+        rng = np.random.default_rng(8)
+        for k in [i for i in range(200) if i not in (50, 51, 52)]:
+            position = rng.normal(size=3)
+            effort = rng.normal(size=3)
+            live._on_measured(encode_joint_state(0, k * PERIOD, JOINTS, position, (), effort))
+            expected.add_measurement(k * PERIOD, JOINTS, position, effort)
+            if k == 100:
+                live._on_measured(b'\x00\x01\x00')
+                live._on_measured(encode_joint_state(0, k * PERIOD, JOINTS, [1.0, 2.0]))
+        live._finish('test')
+        _assert_same(live.result, expected.finish())
+        assert live.rejected == 2
+        assert live.lost_estimate == 3
+        assert live.stream.measurements == expected.measurements == 197
+        assert live._pending == []
+    finally:
+        evaluator.destroy_node()

@@ -363,6 +363,40 @@ def test_player_follows_the_recorded_timing(context, law_bags, rate):
         _close(executor, [player, listener])
 
 
+def test_player_at_an_unlimited_rate_loses_nothing_and_keeps_the_recorded_order(
+        context, law_bags):
+    # Rate 0 takes the publish-only loop: every message of every topic, byte for byte, in
+    # the order the bag holds them (keep-all, reliable), and the rate it reached is known.
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+    from flexarm_control.ros_interface import qos
+    bag, _, _ = law_bags['cascaded_pid']
+    topics = {'/joint_states': JointState, '/reference_trajectory': JointTrajectory}
+    with open_bag(bag) as source:
+        expected = {name: [bytes(source.read(name).payload(k))
+                           for k in range(len(source.read(name)))] for name in topics}
+    received = {name: [] for name in topics}
+    listener = rclpy.create_node('listener', context=context)
+    for name, cls in topics.items():
+        listener.create_subscription(
+            cls, name, received[name].append,
+            qos.LOCKSTEP_DATA if name == '/joint_states' else qos.REFERENCE, raw=True)
+    player = _player(context, bag, topics=list(topics), rate=0.0, wait_for_subscribers=1,
+                     wait_topic='/joint_states')
+    executor = SingleThreadedExecutor(context=context)
+    for node in (listener, player):
+        executor.add_node(node)
+    try:
+        assert _spin_until(executor, lambda: player.finished() and all(
+            len(received[n]) >= len(expected[n]) for n in topics), 30.0)
+        for name in topics:
+            assert received[name] == expected[name], name
+        assert player.published == sum(len(v) for v in expected.values())
+        assert player.acknowledged_seconds >= player.play_seconds > 0
+    finally:
+        _close(executor, [player, listener])
+
+
 def test_clock_from_the_bag_drives_a_use_sim_time_node(context, law_bags):
     from rosgraph_msgs.msg import Clock as ClockMsg
     bag, _, _ = law_bags['pi']
