@@ -10,6 +10,9 @@ trajectory), then measures in the same run:
 * the streaming core alone (no ROS, decoding included): the batches the live evaluator
   scores (``decode_joint_states`` + ``StreamingEvaluator.add_measurements``, 500 at a
   time) and, for comparison, one message at a time (``add_measurement``);
+* a bare rclpy publish loop of the bag's raw JointStates into a subscriber (own
+  process) that only counts them: the ceiling of publishing through DDS on this machine
+  now, until every message was acknowledged;
 * ``bag_player`` at rate 0 (as fast as possible, lossless: keep-all, reliable) in this
   process into a live ``evaluator`` in its own process: messages/s from the first publish
   until every message was acknowledged, and the messages/s the live evaluator took (first
@@ -115,6 +118,63 @@ def streaming_core(bag, batched):
     return total / (time.perf_counter() - t0)
 
 
+# A subscriber that only counts (EventsExecutor, raw): the ceiling a publisher meets.
+_SINK = """
+import sys, rclpy
+from sensor_msgs.msg import JointState
+from flexarm_control.ros_interface import qos
+from flexarm_control.ros_interface.node_main import make_executor
+rclpy.init()
+node = rclpy.create_node('replay_bench_sink')
+count = [0]
+def take(data):
+    count[0] += 1
+node.create_subscription(JointState, '/joint_states', take, qos.LOCKSTEP_DATA, raw=True)
+executor = make_executor('events')
+executor.add_node(node)
+while count[0] < int(sys.argv[1]):
+    executor.spin_once(timeout_sec=0.1)
+"""
+
+
+def publish_ceiling(bag):
+    """Return messages/s of a bare rclpy publish loop (raw) into a counting subscriber."""
+    import rclpy
+    from rclpy.duration import Duration
+    from sensor_msgs.msg import JointState
+    from flexarm_control.evaluation.playback import open_playback
+    from flexarm_control.experiments.domains import hold_domain_id
+    from flexarm_control.ros_interface import qos
+    with open_playback(bag, ['/joint_states']) as playback:
+        payloads = [payload for _, _, payload in playback.messages()]
+    domain = hold_domain_id()
+    sink = subprocess.Popen([sys.executable, '-c', _SINK, str(len(payloads))],
+                            env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    try:
+        node = rclpy.create_node('replay_bench_publisher', context=ctx)
+        publisher = node.create_publisher(JointState, '/joint_states', qos.LOCKSTEP_DATA)
+        while publisher.get_subscription_count() < 1:
+            time.sleep(0.01)
+        time.sleep(0.5)
+        t0 = time.perf_counter()
+        for payload in payloads:
+            while True:
+                try:
+                    publisher.publish(payload)
+                    break
+                except Exception:  # noqa: B902 - history full: the sink lags, retry
+                    continue
+        publisher.wait_for_all_acked(Duration(seconds=120))
+        rate = len(payloads) / (time.perf_counter() - t0)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+        sink.wait(timeout=120)
+    return rate
+
+
 def live_replay(bag, total):
     """Play the bag (this process) into a live evaluator (its own process)."""
     import rclpy
@@ -185,6 +245,7 @@ def main():
         figures['offline_evaluation_msgs_per_s'] = total / (time.perf_counter() - t0)
         figures['streaming_core_msgs_per_s'] = streaming_core(bag, batched=True)
         figures['streaming_core_per_message_msgs_per_s'] = streaming_core(bag, batched=False)
+        figures['publish_ceiling_msgs_per_s'] = publish_ceiling(bag)
         live, record = live_replay(bag, total)
         figures.update(live)
         differences = [abs(record['signals'][joint][key] - getattr(stats, key))
@@ -203,6 +264,8 @@ def main():
          'decoding included'),
         ('streaming core, one message at a time',
          f'{f["streaming_core_per_message_msgs_per_s"]:,.0f}', 'decoding included'),
+        ('bare rclpy publish loop (raw) into a counting subscriber',
+         f'{f["publish_ceiling_msgs_per_s"]:,.0f}', 'the transport\'s ceiling, this run'),
         ('bag_player, rate unlimited, until acknowledged', f'{f["player_msgs_per_s"]:,.0f}',
          f'publish loop alone {f["player_publish_loop_msgs_per_s"]:,.0f}; '
          f'{f["player_retried_publishes"]} publishes retried (history full)'),
