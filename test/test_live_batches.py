@@ -314,3 +314,13 @@ def test_live_session_buffers_decodes_and_scores_as_the_stream_would(context):
         assert live._pending == []
     finally:
         evaluator.destroy_node()
+
+
+def test_chattering_without_a_filter_holds_a_bounded_window():
+    # A cut-off above Nyquist (1 kHz samples, 600 Hz): no index, and no growing buffer.
+    chattering = CausalChattering(600.0, learn=64)
+    times = np.arange(5000, dtype=np.int64) * 1_000_000
+    chattering.add_batch(times, np.sin(np.arange(5000) * 0.1))
+    assert chattering.value() is None
+    assert 'Nyquist' in chattering.problem
+    assert len(chattering._times) <= 64

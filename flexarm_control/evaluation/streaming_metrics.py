@@ -130,6 +130,8 @@ class CausalChattering:
             self._values.append(float(value))
             if len(self._times) >= self.learn:
                 self._start()
+                if self.sos is None:  # no filter from these: a window, memory bounded
+                    del self._times[:-self.learn], self._values[:-self.learn]
             return
         self._filter((float(value),))
 
