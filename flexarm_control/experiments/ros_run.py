@@ -4,8 +4,13 @@ Run an experiment through the real ROS 2 nodes, in the process layout asked for.
 Writes the experiment's resolved parameters (:func:`runner.resolved_parameters`), one
 parameter file per node, and its reference (CSV) into ``<output>/params/``, starts the
 nodes (the bag recorder, one ``joint_controller`` per joint, the trajectory publisher and
-the plant simulator) with those files, waits for the simulator's end, then stops the others
-(SIGINT, so the recorder closes its bag cleanly) and returns the bag path.
+the plant simulator) with those files, waits for the work to end, then stops them (SIGINT,
+so the recorder closes its bag cleanly) and returns the bag path. The work ends, in lockstep
+with every node alive, once the recorder holds every expected message (``complete:``);
+otherwise once the simulator's samples are acknowledged (``delivered:``, or its bounded wait
+for a dead peer). No fixed wait follows: the recorder stops alone (first in lockstep; last
+otherwise, once every publisher is gone, writing what its readers still hold), every other
+process at the same moment. A recorder that ends before the run does fails the run, named.
 
 Process layouts (:data:`LAYOUTS`; every result says which it used):
 
