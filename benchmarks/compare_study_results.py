@@ -24,7 +24,7 @@ import os
 import re
 import sys
 
-SKIPPED = {'wall_s', 'timing'}  # wall-clock figures, not metrics
+SKIPPED = {'wall_s', 'timing', 'provenance'}  # wall-clock figures and provenance: no metrics
 
 
 def _walk(a, b, path, out):

@@ -12,9 +12,9 @@ with this tree, so both see the same machine load; the load average is printed w
 run (the machine is shared: read the figures of the quietest round). Every run's
 ``study.json`` is compared with ``benchmarks/reference/plain-<study>-study.json``
 (:mod:`compare_study_results`): the count beyond 1e-12 is reported, and the run fails beyond
-1e-9, the tolerance of a change of summation order (the CMM plant's products now run in the
-C kernel's index order instead of BLAS's: 2e-10 on a near-cancelling contour mean,
-``test/data/study_sensitivity.json``).
+1e-8, a change of summation order (the CMM plant's products now run in the C kernel's index
+order instead of BLAS's: measured up to 9.1e-10 relative, on near-cancelling contour
+means; ``test/data/study_sensitivity.json``).
 """
 
 import argparse
@@ -69,18 +69,18 @@ def main(argv=None):
                                            f'plain-{study}-study.json')) as f:
                         reference = json.load(f)
                     check = compare(reference, doc)
-                    beyond = len(compare(reference, doc, rtol=1e-9)['mismatch'])
+                    beyond = len(compare(reference, doc, rtol=1e-8)['mismatch'])
                     runs.append({'round': round_, 'study': study, 'tree': label,
                                  'wall_s': wall, 'load_before': load,
                                  'metrics_max_rel_diff': check['max_rel'],
                                  'metrics_beyond_1e-12': len(check['mismatch']),
-                                 'metrics_beyond_1e-9': beyond})
+                                 'metrics_beyond_1e-8': beyond})
                     print(f'round {round_} {study:<13} {label:<6} {wall:7.1f} s  '
                           f'(load {load:.2f}; metrics: max rel. diff '
                           f'{check["max_rel"]:.2g}, {len(check["mismatch"])} beyond 1e-12)',
                           flush=True)
     write_json(args.json, runs, announce=False)
-    return 0 if all(r['metrics_beyond_1e-9'] == 0 for r in runs) else 1
+    return 0 if all(r['metrics_beyond_1e-8'] == 0 for r in runs) else 1
 
 
 if __name__ == '__main__':

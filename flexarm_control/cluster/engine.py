@@ -88,10 +88,12 @@ def open_client(spec=DEFAULT_CLUSTER, dashboard=False, timeout=30.0):
         return
     from distributed import LocalCluster
     # The scheduler's HTTP endpoints (and, with bokeh installed, the dashboard) always on a
-    # free loopback port: two clusters on one machine never compete for 8787.
+    # free loopback port: two clusters on one machine never compete for 8787. Only CRITICAL
+    # worker logs: a worker whose heartbeat meets the scheduler closing at the end logs an
+    # ERROR traceback; a task's own error comes back with its task (run_tasks reports it).
     cluster = LocalCluster(n_workers=value, threads_per_worker=1, processes=True,
                            host='127.0.0.1', dashboard_address='127.0.0.1:0',
-                           silence_logs=logging.ERROR)
+                           silence_logs=logging.CRITICAL)
     client = Client(cluster)
     if dashboard:
         import importlib.util
