@@ -19,7 +19,7 @@ from typing import NamedTuple, Tuple
 import numpy as np
 
 from flexarm_control.ros_interface.wire_format import (
-    _ENDIAN, _Reader, decode_joint_state, WireFormatError)
+    decode_joint_state, joint_state_arrays_start, WireFormatError)
 
 __all__ = ['JointStateRun', 'decode_joint_states']
 
@@ -59,13 +59,8 @@ def _single(sample):
 
 def _layout(data, sample):
     """Return ``(endian, first array offset, [(count offset, value offset, n)] * 3)``."""
-    e = _ENDIAN[bytes(data[:2])]
-    r = _Reader(data)
-    r.time()
-    r.string()
-    r.strings()
-    r._align(4)
-    first = pos = r.pos
+    e, first = joint_state_arrays_start(data)
+    pos = first
     arrays = []
     for values in (sample.position, sample.velocity, sample.effort):
         pos += -(pos - 4) % 4

@@ -156,6 +156,22 @@ def encode_clock(sec, nanosec):
     return _LE_HEADER + struct.pack('<iI', sec, nanosec)
 
 
+def joint_state_arrays_start(data):
+    """
+    Return ``(byte-order prefix, offset of the position count)`` of a JointState's CDR.
+
+    What precedes the arrays (stamp, frame id, names) has a length of its own in every
+    message; the fast decoders read it once per layout.
+    """
+    e = _ENDIAN[bytes(data[:2])]
+    r = _Reader(data)
+    r.time()
+    r.string()
+    r.strings()
+    r._align(4)
+    return e, r.pos
+
+
 class JointStateEncoder:
     """
     Encode JointStates of fixed names fast: everything up to the arrays is built once.
@@ -297,13 +313,7 @@ class JointStateDecoder:
         return sample
 
     def _learn(self, data, sample):
-        e = _ENDIAN[bytes(data[:2])]
-        r = _Reader(data)
-        r.time()
-        r.string()
-        r.strings()
-        r._align(4)
-        first = r.pos
+        e, first = joint_state_arrays_start(data)
         fmt = e
         pos = first
         counts = []
