@@ -152,22 +152,19 @@ static void arm_rk4_link(double qm, double *qt, double *wt, double h, double w0s
 
 static PyObject *arm_substeps(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    double a[4], c[7], direction, drive;
+    double a[4], c[7], held[2];
     if (nargs != 8) {
         PyErr_SetString(PyExc_TypeError, "arm_substeps takes 8 arguments");
         return NULL;
     }
-    if (read_doubles(args, a, 4) < 0 || read_constants(args[7], c, 7) < 0)
+    if (read_doubles(args, a, 4) < 0 || read_doubles(args + 5, held, 2) < 0 ||
+            read_constants(args[7], c, 7) < 0)
         return NULL;
     int stuck = PyObject_IsTrue(args[4]);
     if (stuck < 0)
         return NULL;
-    direction = PyFloat_AsDouble(args[5]);
-    if (direction == -1.0 && PyErr_Occurred())
-        return NULL;
-    drive = PyFloat_AsDouble(args[6]);
-    if (drive == -1.0 && PyErr_Occurred())
-        return NULL;
+    double direction = held[0];
+    const double drive = held[1];
     double qm = a[0], wm = a[1], qt = a[2], wt = a[3];
     const double h_sub = c[0];
     const long substeps = (long)c[1];
@@ -246,17 +243,14 @@ static PyObject *linear_zoh_step(PyObject *self, PyObject *const *args, Py_ssize
     Py_buffer views[9];
     int got = 0;
     PyObject *result = NULL;
-    double u1, u2;
+    double u[2];
     if (nargs != 9) {
         PyErr_SetString(PyExc_TypeError, "linear_zoh_step takes 9 arguments");
         return NULL;
     }
-    u1 = PyFloat_AsDouble(args[4]);
-    if (u1 == -1.0 && PyErr_Occurred())
+    if (read_doubles(args + 4, u, 2) < 0)
         return NULL;
-    u2 = PyFloat_AsDouble(args[5]);
-    if (u2 == -1.0 && PyErr_Occurred())
-        return NULL;
+    const double u1 = u[0], u2 = u[1];
     for (int i = 0; i < 9; i++) {
         if (dims[i] == 0)
             continue;
