@@ -174,6 +174,43 @@ def test_finished_waits_for_acknowledgements_only_as_long_as_ack_wait(context):
         sim.destroy_node()
 
 
+class _Acked(_NeverAcked):
+    """The recorder's publisher: every sample acknowledged."""
+
+    def wait_for_all_acked(self, timeout):
+        self.asked += 1
+        return True
+
+    def get_subscription_count(self):
+        return 1
+
+
+def test_finished_at_once_when_the_recorder_has_everything_and_a_peer_is_dead(context):
+    sim = PlantSimulatorNode(context=context, parameter_overrides=[
+        Parameter('wait_for_truth_subscribers', value=1)])
+    try:
+        sim._js_pub, sim._true_pub = _NeverAcked(), _Acked()  # the dead controller's topic
+        sim._coupling_pub = None
+        sim.done = True
+        sim._done_at = time.monotonic()
+        sim.input.alive[1] = True
+        assert not sim.finished()  # every peer alive: the controllers are owed theirs too
+        sim.input.alive[1] = False  # before the bound (DEAD_PEER_ACK_WAIT_S) is up
+        assert sim.finished()  # joint2's controller is gone; the recorder has it all
+    finally:
+        sim.destroy_node()
+    unrecorded = PlantSimulatorNode(context=context)  # no recorder to ask
+    try:
+        unrecorded._js_pub, unrecorded._true_pub = _NeverAcked(), _Acked()
+        unrecorded._coupling_pub = None
+        unrecorded.done = True
+        unrecorded._done_at = time.monotonic()
+        unrecorded.input.alive[1] = False
+        assert not unrecorded.finished()
+    finally:
+        unrecorded.destroy_node()
+
+
 # -- the real-time drive watchdog --------------------------------------------------------
 
 class _Clock:

@@ -71,8 +71,11 @@ COMMAND_INTERFACES = ('joint_command', 'float64_multi_array', 'float64')
 # runs out (Fast DDS: 20 s), so the wait is bounded by what can still be owed to the living:
 ACK_WAIT_S = 60.0  # lockstep, no peer known dead: a lagging recorder gets its whole backlog
 # lockstep with a joint declared dead (its controller does not acknowledge), and real time
-# (keep-last 1: at most the newest sample is owed to anyone): the living have this long.
-DEAD_PEER_ACK_WAIT_S = 0.5
+# (keep-last 1: at most the newest sample is owed to anyone): the living have this long,
+# and the wait ends sooner once the recorder has acknowledged every sample. On loopback a
+# sample is delivered in well under a millisecond; this is the margin for a loaded machine,
+# short enough that the run's processes end within a second of its end.
+DEAD_PEER_ACK_WAIT_S = 0.25
 LATENCY_RING = 4096  # samples whose publish time is kept for latency measurement
 
 
@@ -705,8 +708,11 @@ class PlantSimulatorNode(Node):
         A dead subscriber never acknowledges (DDS keeps it matched until its participant's
         lease expires, 20 s), so the wait is what the living may still be owed: in lockstep
         with no peer known dead, every sample to a lagging recorder (:data:`ACK_WAIT_S`);
-        with a joint declared dead (its controller is gone), or in real time (keep-last 1:
-        at most the newest sample is owed), :data:`DEAD_PEER_ACK_WAIT_S`.
+        with a joint declared dead (its controller is gone: the living have answered every
+        sample), or in real time (keep-last: at most the newest sample is owed),
+        :data:`DEAD_PEER_ACK_WAIT_S`, and less once the recorder has acknowledged every
+        sample (:meth:`finished`). What was delivered but is not yet acknowledged is in
+        the recorder's reader cache, which it writes out when it stops.
         """
         if self.mode == 'realtime':
             gone = [j for j, z in zip(self.joint_names, self._watchdog_log.zeroed) if z]
@@ -728,6 +734,16 @@ class PlantSimulatorNode(Node):
                         for pub in (self._js_pub, self._true_pub, self._coupling_pub)
                         if pub is not None)
             limit, why = self.ack_wait()
+            owed_to_recorder_only = self.mode == 'realtime' or not all(self.input.alive)
+            if not acked and owed_to_recorder_only and self._recorder_has_everything():
+                # The living controllers have answered every sample (lockstep) or want only
+                # the newest (real time): the recorder was owed the rest, and has it.
+                self.get_logger().info(
+                    f'delivered: the recorder acknowledged every sample '
+                    f'{time.monotonic() - self._done_at:.2f} s after the end ({why}; not '
+                    f'waiting for the dead)')
+                self._finished = True
+                return True
             if not acked and time.monotonic() - self._done_at < limit:
                 return False
             if not acked:
@@ -740,6 +756,19 @@ class PlantSimulatorNode(Node):
                     f'{time.monotonic() - self._done_at:.2f} s after the end')
             self._finished = True
         return True
+
+    def _recorder_has_everything(self):
+        """
+        Return True if ``~/true_state``'s subscribers acknowledged every sample.
+
+        Only a recorder subscribes to the true state, and it takes ``/joint_states`` and
+        ``/coupling_torque``, published just before it each sample, with it: the truth
+        acknowledged is the run's record delivered, whoever else is dead.
+        """
+        truth = self._true_pub
+        return (self.wait_for_truth_subscribers > 0
+                and truth.get_subscription_count() >= self.wait_for_truth_subscribers
+                and truth.wait_for_all_acked(Duration(nanoseconds=0)))
 
     def close(self):
         """Stop the stepping thread and close the schedule log."""
