@@ -39,6 +39,13 @@ def _positive(value, name):
     return float(value)
 
 
+def _non_negative(value, name):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or value < 0.0:
+        raise ValueError(f'{name} must be a finite number >= 0 (got {value!r})')
+    return value
+
+
 def _point(start):
     start = np.asarray(start, dtype=float)
     if start.shape != (2,) or not np.all(np.isfinite(start)):
@@ -115,9 +122,7 @@ def corner_path(leg_length, start=(0.0, 0.0), extension=0.0):
     """
     length = _positive(leg_length, 'leg_length')
     x0, y0 = _point(start)
-    if isinstance(extension, bool) or not isinstance(extension, (int, float)) \
-            or not math.isfinite(extension) or extension < 0.0:
-        raise ValueError(f'extension must be a finite number >= 0 (got {extension!r})')
+    extension = _non_negative(extension, 'extension')
     vertices = [[x0, y0], [x0 + length, y0], [x0 + length, y0 + length]]
     if extension > 0.0:
         vertices = ([[x0 - extension, y0]] + vertices
@@ -132,10 +137,8 @@ def corner_trajectory(speed, sample_time, leg_length=None, dwell=DEFAULT_DWELL,
 
     Parameters
     ----------
-    speed : float
-        Path speed ``v`` [m/s], > 0.
-    sample_time : float
-        Ts [s], > 0.
+    speed, sample_time
+        As :func:`leg_samples`.
     leg_length : float, optional
         Wanted leg length [m] (rounded to whole samples, :func:`corner_leg_length`);
         default the module's rule (>= 50 mm and >= 2 s).
@@ -156,9 +159,7 @@ def corner_trajectory(speed, sample_time, leg_length=None, dwell=DEFAULT_DWELL,
     """
     v = _positive(speed, 'speed')
     ts = _positive(sample_time, 'sample_time')
-    if isinstance(dwell, bool) or not isinstance(dwell, (int, float)) \
-            or not math.isfinite(dwell) or dwell < 0.0:
-        raise ValueError(f'dwell must be a finite number >= 0 (got {dwell!r})')
+    dwell = _non_negative(dwell, 'dwell')
     x0, y0 = _point(start)
     n_leg = leg_samples(v, ts, leg_length)
     n_dwell = int(round(dwell / ts))

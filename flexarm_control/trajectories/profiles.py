@@ -50,7 +50,37 @@ def _as_time_array(t):
     return t
 
 
-class BangBangProfile:
+class _RestToRestProfile:
+    """A motion law over ``[0, duration]``, held at its ends outside it."""
+
+    def evaluate(self, t):
+        """
+        Evaluate the profile.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) in seconds; values outside ``[0, duration]`` hold the end.
+
+        Returns
+        -------
+        s, sd, sdd : numpy.ndarray
+            Position, velocity and acceleration, each shaped like ``t``.
+
+        """
+        t = _as_time_array(t)
+        s, sd, sdd = self._evaluate_within(np.clip(t, 0.0, self.duration))
+        outside = (t < 0.0) | (t > self.duration)
+        sd = np.where(outside, 0.0, sd)
+        sdd = np.where(outside, 0.0, sdd)
+        return s, sd, sdd
+
+    def _evaluate_within(self, tc):
+        """Return ``s, sd, sdd`` at times ``tc`` already clipped to ``[0, duration]``."""
+        raise NotImplementedError
+
+
+class BangBangProfile(_RestToRestProfile):
     """
     Rest-to-rest bang-bang (minimum-time, acceleration-limited) motion law.
 
@@ -84,25 +114,9 @@ class BangBangProfile:
         """Signed velocity at ``T/2``: ``2 * distance / T``."""
         return 2.0 * self.distance / self.duration
 
-    def evaluate(self, t):
-        """
-        Evaluate the profile.
-
-        Parameters
-        ----------
-        t : float or array_like
-            Time(s) in seconds; values outside ``[0, duration]`` hold the end.
-
-        Returns
-        -------
-        s, sd, sdd : numpy.ndarray
-            Position, velocity and acceleration, each shaped like ``t``.
-
-        """
-        t = _as_time_array(t)
+    def _evaluate_within(self, tc):
         big_t = self.duration
         accel = self.peak_acceleration
-        tc = np.clip(t, 0.0, big_t)
         first_half = tc < 0.5 * big_t
         # Second half is written in time-to-go so that s(T) == distance exactly.
         time_to_go = big_t - tc
@@ -110,13 +124,10 @@ class BangBangProfile:
                      self.distance - 0.5 * accel * time_to_go ** 2)
         sd = np.where(first_half, accel * tc, accel * time_to_go)
         sdd = np.where(first_half, accel, -accel)
-        outside = (t < 0.0) | (t > big_t)
-        sd = np.where(outside, 0.0, sd)
-        sdd = np.where(outside, 0.0, sdd)
         return s, sd, sdd
 
 
-class TrapezoidalAccelerationProfile:
+class TrapezoidalAccelerationProfile(_RestToRestProfile):
     """
     Rest-to-rest jerk-limited ("double-S") motion law.
 
@@ -195,24 +206,8 @@ class TrapezoidalAccelerationProfile:
         sdd = np.where(phase1, a1, np.where(phase2, a2, a3))
         return s, sd, sdd
 
-    def evaluate(self, t):
-        """
-        Evaluate the profile.
-
-        Parameters
-        ----------
-        t : float or array_like
-            Time(s) in seconds; values outside ``[0, duration]`` hold the end.
-
-        Returns
-        -------
-        s, sd, sdd : numpy.ndarray
-            Position, velocity and acceleration, each shaped like ``t``.
-
-        """
-        t = _as_time_array(t)
+    def _evaluate_within(self, tc):
         big_t, t_a, vel = self.duration, self.accel_time, self.peak_velocity
-        tc = np.clip(t, 0.0, big_t)
         # Acceleration phase evaluated directly, deceleration phase by symmetry
         # in time-to-go, so s(0) == 0 and s(T) == distance exactly.
         s_up, v_up, a_up = self._acceleration_phase(np.minimum(tc, t_a))
@@ -224,7 +219,4 @@ class TrapezoidalAccelerationProfile:
                      np.where(decelerating, self.distance - s_dn, s_cruise))
         sd = np.where(accelerating, v_up, np.where(decelerating, v_dn, vel))
         sdd = np.where(accelerating, a_up, np.where(decelerating, -a_dn, 0.0))
-        outside = (t < 0.0) | (t > big_t)
-        sd = np.where(outside, 0.0, sd)
-        sdd = np.where(outside, 0.0, sdd)
         return s, sd, sdd
