@@ -29,7 +29,6 @@ using these formulas, so that tests check the design against the loop it is used
 Polynomials are numpy coefficient arrays in descending powers of ``s``.
 """
 
-import argparse
 from dataclasses import dataclass
 import json
 import math
@@ -37,6 +36,8 @@ import sys
 
 import numpy as np
 from scipy.optimize import minimize
+
+from flexarm_control.design import add_design_parser
 
 #: The paper's estimates (SPEC S1) and the poles its printed controllers correspond to.
 PAPER_A = 61.14
@@ -371,13 +372,6 @@ def describe(design):
     return lines
 
 
-class _ArgumentParser(argparse.ArgumentParser):
-    """Parser whose errors are one line on stderr and exit code 2."""
-
-    def error(self, message):
-        self.exit(2, f'{self.prog}: error: {message}\n')
-
-
 def _run_cli(args):
     try:
         design = gpi_design(args.A, args.B, args.omega0, args.a, args.p)
@@ -392,20 +386,11 @@ def _run_cli(args):
 
 
 def register_cli(subparsers):
-    """
-    Add ``flexarm design gpi`` to a ``design`` sub-parser collection.
-
-    Parameters
-    ----------
-    subparsers : argparse._SubParsersAction
-        The collection returned by ``add_subparsers``.
-
-    """
-    parser = subparsers.add_parser(
-        'gpi', help='two-stage GPI controller of the flexible arm (SPEC S1)',
-        description='Pole-placement design of the two-stage GPI controller. Defaults: the '
+    """Add ``flexarm design gpi`` (see :mod:`flexarm_control.design`)."""
+    parser = add_design_parser(
+        subparsers, 'gpi', 'two-stage GPI controller of the flexible arm (SPEC S1)',
+        'Pole-placement design of the two-stage GPI controller. Defaults: the '
         "paper's estimates and the poles its printed controllers correspond to.")
-    parser.error = _ArgumentParser.error.__get__(parser)
     parser.add_argument('--A', type=float, default=PAPER_A,
                         help='motor gain estimate k/J, rad/(V s^2) (default %(default)s)')
     parser.add_argument('--B', type=float, default=PAPER_B,

@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 
+from flexarm_control.design import add_design_parser
 from flexarm_control.design.ptc_design import (
     DEFAULT_CS0, delayed, describe, design_ptc, DiscreteTF, discretize, gains_yaml,
     ultimate_gain, ziegler_nichols_pi)
@@ -113,26 +114,13 @@ def _run_cli(args):
     return 0
 
 
-def _one_line_error(self, message):
-    self.exit(2, f'{self.prog}: error: {message}\n')
-
-
 def register_cli(subparsers):
-    """
-    Add ``flexarm design ptc`` to a ``design`` sub-parser collection.
-
-    Parameters
-    ----------
-    subparsers : argparse._SubParsersAction
-        The collection returned by ``add_subparsers``.
-
-    """
-    parser = subparsers.add_parser(
-        'ptc', help='precision tracking controller of a CMM axis (SPEC S3)',
-        description='Discretize a CMM axis (ZOH) and design the feedback PTC '
+    """Add ``flexarm design ptc`` (see :mod:`flexarm_control.design`)."""
+    parser = add_design_parser(
+        subparsers, 'ptc', 'precision tracking controller of a CMM axis (SPEC S3)',
+        'Discretize a CMM axis (ZOH) and design the feedback PTC '
         'Qc = CS0/(1-CS0) G^-1 with CS0 = 0.2 z^-1/(1 - 0.8 z^-1) and a 2-tap FIR in '
         'place of the non-minimum-phase zeros. Coefficients in ascending powers of z^-1.')
-    parser.error = _one_line_error.__get__(parser)
     parser.add_argument('--plant', required=True, metavar='{cmm-rigid,cmm-flexible}',
                         help='axis drive model')
     parser.add_argument('--T', default='0.004', help='sample time, s (default 0.004)')
