@@ -74,6 +74,12 @@ def _num(value, digits=3):
     return format_fixed(value, digits, scientific=None)
 
 
+def _law_table_head(title, laws):
+    # A Markdown table with one column per law: its heading, header row and rule.
+    return [f'#### {title}', '', '| | ' + ' | '.join(LAW_TITLES[law] for law in laws) + ' |',
+            '|---|' + '---|' * len(laws)]
+
+
 def path_tables(rows, laws, friction_compensation):
     """Return Markdown for Tables I-IV (or VI-IX with compensation): ours | published."""
     lines = []
@@ -83,9 +89,7 @@ def path_tables(rows, laws, friction_compensation):
         title = (f'Table {number} — {trajectory}, {"coupled" if coupled else "not coupled"}'
                  f'{", friction compensation" if friction_compensation else ""} '
                  '(path error, mm: ours / published)')
-        lines += [f'#### {title}', '',
-                  '| | ' + ' | '.join(LAW_TITLES[law] for law in laws) + ' |',
-                  '|---|' + '---|' * len(laws)]
+        lines += _law_table_head(title, laws)
         for k, metric in enumerate(('max', 'rms', 'ei')):
             cells = []
             for law in laws:
@@ -103,10 +107,8 @@ def path_tables(rows, laws, friction_compensation):
 
 def chattering_table(rows, laws):
     """Return Markdown for Table V: chattering index, circle coupled, mean of the joints."""
-    lines = ['#### Table V — chattering index (circle, coupled; mean of the two joints, '
-             'N·m, ours / published (unit not stated))', '',
-             '| | ' + ' | '.join(LAW_TITLES[law] for law in laws) + ' |',
-             '|---|' + '---|' * len(laws)]
+    lines = _law_table_head('Table V — chattering index (circle, coupled; mean of the two '
+                            'joints, N·m, ours / published (unit not stated))', laws)
     for fc in (False, True):
         cells = []
         for law in laws:
@@ -122,10 +124,8 @@ def chattering_table(rows, laws):
 
 def point_to_point_table(rows, laws):
     """Return Markdown: point-to-point maximum joint errors in encoder steps."""
-    lines = ['#### Point-to-point — max joint error, encoder steps (π·1e-5 rad) '
-             '(joint1 / joint2; published: PID up to 25, DIC 5)', '',
-             '| | ' + ' | '.join(LAW_TITLES[law] for law in laws) + ' |',
-             '|---|' + '---|' * len(laws)]
+    lines = _law_table_head('Point-to-point — max joint error, encoder steps (π·1e-5 rad) '
+                            '(joint1 / joint2; published: PID up to 25, DIC 5)', laws)
     for coupled in (False, True):
         for fc in (False, True):
             cells = []
