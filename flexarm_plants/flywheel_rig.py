@@ -288,6 +288,12 @@ class FlywheelRig(Plant):
         return ((self._tc[i] + self._ts_minus_tc[i] * math.exp(-x * x))
                 * math.tanh(v * self._inv_veps) + self._b[i] * v)
 
+    def _spring_at(self, position):
+        # (V, tau1, tau2) at a checked position; zeros, unchecked, when not coupled.
+        if not self._spring_on:
+            return 0.0, 0.0, 0.0
+        return self._spring_scalar(*self._finite_pair(position, 'position'))
+
     def spring_potential(self, position):
         """
         Spring potential energy ``V = k/2 (l - l0)^2``.
@@ -303,19 +309,13 @@ class FlywheelRig(Plant):
             Potential energy in J; 0 when not coupled.
 
         """
-        if not self._spring_on:
-            return 0.0
-        q1, q2 = self._finite_pair(position, 'position')
-        return self._spring_scalar(q1, q2)[0]
+        return self._spring_at(position)[0]
 
     def spring_torque(self, position):
         """
         Spring generalized force ``-grad V`` on the two joints.
 
-        Parameters
-        ----------
-        position : array_like
-            Flywheel angles (2,), rad.
+        ``position`` as for :meth:`spring_potential`.
 
         Returns
         -------
@@ -323,11 +323,7 @@ class FlywheelRig(Plant):
             Torques (2,), N m; zeros when not coupled.
 
         """
-        if not self._spring_on:
-            return np.zeros(2)
-        q1, q2 = self._finite_pair(position, 'position')
-        _, tau1, tau2 = self._spring_scalar(q1, q2)
-        return np.array((tau1, tau2))
+        return np.array(self._spring_at(position)[1:])
 
     def friction_torque(self, velocity):
         """
