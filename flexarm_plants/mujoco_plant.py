@@ -43,7 +43,7 @@ import re
 import mujoco
 import numpy as np
 
-from flexarm_plants.plant_interface import param, Plant, PlantParams
+from flexarm_plants.plant_interface import copied_array, param, Plant, PlantParams
 
 #: Directory of the models shipped with the package (``arm6.xml``, ``arm2.xml``).
 MODELS_DIR = Path(__file__).resolve().parent / 'models'
@@ -604,15 +604,10 @@ class MujocoPlant(Plant):
         """numpy.ndarray: true joint velocities, rad/s (a copy)."""
         return self.physics.velocity
 
-    @property
-    def applied_torque(self):
-        """numpy.ndarray: torque applied during the last sample, N m (a copy)."""
-        return self._applied.copy()
-
-    @property
-    def torque_limit(self):
-        """numpy.ndarray: torque saturation per joint, N m (a copy)."""
-        return self._torque_limit.copy()
+    applied_torque = copied_array(
+        '_applied', 'numpy.ndarray: torque applied during the last sample, N m (a copy).')
+    torque_limit = copied_array(
+        '_torque_limit', 'numpy.ndarray: torque saturation per joint, N m (a copy).')
 
     def limit_torque(self, command):
         """Return the command (one finite number per joint) saturated at the limits."""

@@ -63,6 +63,23 @@ def is_real_number(value):
         value, (bool, np.bool_))
 
 
+def copied_array(attribute, doc):
+    """
+    Return a read-only property whose value is a copy of the array ``self.<attribute>``.
+
+    A caller may keep or change what it read without touching the plant's state.
+
+    Parameters
+    ----------
+    attribute : str
+        The name of the array attribute, e.g. ``'_q'``.
+    doc : str
+        The property's docstring.
+
+    """
+    return property(lambda plant: getattr(plant, attribute).copy(), doc=doc)
+
+
 def _number_text(value):
     return f'{value:g}'
 
