@@ -50,7 +50,7 @@ from scipy.linalg import expm
 
 from flexarm_plants.kernels import linear_zoh_step
 from flexarm_plants.plant_interface import (
-    is_real_number, NoiseStream, param, Plant, PlantParams)
+    copied_array, is_real_number, NoiseStream, param, Plant, PlantParams)
 
 # ---------------------------------------------------------------- unit conversion (once)
 SLUG_TO_KG = 14.593903          # 1 slug in kg
@@ -186,23 +186,9 @@ class CmmAxesParams(PlantParams):
 
 
 # ------------------------------------------------------------------ continuous models
+# ``axis`` is 1, 2 or 3 and ``params`` a CmmAxesParams wherever they stand below.
 def carried_mass(axis, params):
-    """
-    Mass moved by an axis's carriage (paper eqs. 14-16).
-
-    Parameters
-    ----------
-    axis : int
-        1, 2 or 3.
-    params : CmmAxesParams
-        Parameters.
-
-    Returns
-    -------
-    float
-        ``m_axis + ... + m5`` in kg.
-
-    """
+    """Return the mass moved by an axis's carriage, ``m_axis + ... + m5`` in kg (eqs. 14-16)."""
     _check_axis(axis)
     return float(sum(params.masses[axis - 1:]))
 
@@ -213,20 +199,7 @@ def _check_axis(axis):
 
 
 def motor_to_carriage(params):
-    """
-    Return carriage travel per motor radian, ``r = N p / (2 pi)`` [m/rad].
-
-    Parameters
-    ----------
-    params : CmmAxesParams
-        Parameters.
-
-    Returns
-    -------
-    float
-        Metres of carriage travel per radian of the motor shaft.
-
-    """
+    """Return the carriage travel per motor radian, ``r = N p / (2 pi)`` [m/rad]."""
     return params.gear_ratio * params.lead / (2.0 * math.pi)
 
 
@@ -255,22 +228,11 @@ def printed_output_unit(params=None):
 
 def equivalent_stiffness(params):
     """
-    Drive stiffness ``ks`` between motor and load, referred to the motor shaft [N m/rad].
+    Return the drive stiffness ``ks`` between motor and load, on the motor shaft [N m/rad].
 
     The motor-side spring ``km`` is in series with the screw-side spring ``kl``, which
     the gear refers to the motor as ``N^2 kl``: ``ks = N^2 km kl / (km + N^2 kl)``. SPEC
     writes ``N^2 kl km / (kl + N^2 km)``; both are equal when ``km == kl`` (Table 1).
-
-    Parameters
-    ----------
-    params : CmmAxesParams
-        Parameters.
-
-    Returns
-    -------
-    float
-        ``ks`` in N m/rad.
-
     """
     n2kl = params.gear_ratio ** 2 * params.screw_stiffness
     return params.motor_stiffness * n2kl / (params.motor_stiffness + n2kl)
@@ -393,14 +355,7 @@ def axis_state_space(axis, drive='rigid', params=None):
     """
     Continuous state space of one axis from u [V] to carriage position [m].
 
-    Parameters
-    ----------
-    axis : int
-        1, 2 or 3.
-    drive : str
-        ``'rigid'`` or ``'flexible'``.
-    params : CmmAxesParams, optional
-        Parameters; default Table 1.
+    ``drive`` is ``'rigid'`` or ``'flexible'``; ``params`` as for :func:`axis_model`.
 
     Returns
     -------
@@ -590,25 +545,13 @@ class CmmAxes(Plant):
         else:
             self._noise = np.zeros(2)
 
-    @property
-    def state(self):
-        """numpy.ndarray: the stacked states of both axes, (2 n,) (a copy)."""
-        return self._x.copy()
-
-    @property
-    def position(self):
-        """numpy.ndarray: true carriage positions (2,) [m]."""
-        return self._q.copy()
-
-    @property
-    def velocity(self):
-        """numpy.ndarray: true carriage velocities (2,) [m/s]."""
-        return self._v.copy()
-
-    @property
-    def applied_voltage(self):
-        """numpy.ndarray: voltage held during the last sample (2,) [V] (a copy)."""
-        return self._applied.copy()
+    state = copied_array('_x', 'numpy.ndarray: the stacked states of both axes, (2 n,) '
+                         '(a copy).')
+    position = copied_array('_q', 'numpy.ndarray: true carriage positions (2,) [m] (a copy).')
+    velocity = copied_array('_v', 'numpy.ndarray: true carriage velocities (2,) [m/s] '
+                            '(a copy).')
+    applied_voltage = copied_array(
+        '_applied', 'numpy.ndarray: voltage held during the last sample (2,) [V] (a copy).')
 
     def _step(self, command):
         """Advance one sample with the voltages held (exact ZOH, gravity included)."""
