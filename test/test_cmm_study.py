@@ -1,13 +1,12 @@
 """The CMM study: ROS lockstep run = plain loop, and the paper's claims (plain loop)."""
 
-import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
-from flexarm_control.evaluation.recording import count_messages, read_recording
-from flexarm_control.experiments import cmm, runner, study_module
-from flexarm_control.experiments.ros_run import run_through_ros
-from flexarm_control.experiments.runner import reference_trajectory, sample_count
+from flexarm_control.evaluation.recording import read_recording
+from flexarm_control.experiments import cmm, runner
+from study_checks import (
+    assert_registered, assert_ros_equals_plain, ros_and_plain_runs, samples_and_messages)
 
 #: This helper's ROS domains are 211..219.
 DOMAIN_ID = 211
@@ -22,34 +21,24 @@ def short_experiment():
 
 @pytest.fixture(scope='module')
 def ros_run(tmp_path_factory):
-    experiment = short_experiment()
-    bag = run_through_ros(experiment, str(tmp_path_factory.mktemp('cmm')),
-                          domain_id=DOMAIN_ID, timeout=300, verbose=False)
-    return experiment, bag, runner.run_plain_loop(experiment)
+    return ros_and_plain_runs(short_experiment(), tmp_path_factory.mktemp('cmm'), DOMAIN_ID)
 
 
 def test_study_is_registered():
-    assert study_module('cmm') is cmm
-    names = cmm.experiments()
-    assert len(names) == 2 * 2 * 3 + 3
-    assert 'cmm-rigid-ptc-37.5' in names and 'cmm-flexible-ptc-93.8-sat10' in names
+    assert_registered('cmm', cmm, 2 * 2 * 3 + 3, 'cmm-rigid-ptc-37.5',
+                      'cmm-flexible-ptc-93.8-sat10')
     with pytest.raises(ValueError, match='unknown experiment'):
         cmm.get_experiment('cmm-soft-ptc-1')
 
 
 def test_ros_run_equals_plain_loop(ros_run):
     experiment, bag, plain = ros_run
-    n = sample_count(experiment, reference_trajectory(experiment, T), T)
-    counts = count_messages(bag)
+    n, counts = samples_and_messages(experiment, bag, T)
     assert counts['/joint_states'] == n and counts['/joint_commands'] == 2 * n
     ros = read_recording(bag)
     assert ros.truth_names == ('axis1', 'axis2')
-    assert_allclose(ros.times, plain.times, rtol=0, atol=1e-12)
-    for name in ('position', 'velocity', 'effort', 'command', 'true_position',
-                 'true_velocity', 'true_effort'):
-        assert_allclose(getattr(ros, name), getattr(plain, name), rtol=0, atol=1e-9,
-                        err_msg=name)
-    assert not np.isnan(ros.command).any()
+    assert_ros_equals_plain(ros, plain, ('position', 'velocity', 'effort', 'command',
+                                         'true_position', 'true_velocity', 'true_effort'))
     metrics = cmm.evaluate(experiment, ros)
     assert metrics['saturated_samples'] > 0 and metrics['peak_effort_v'] == 10.0
     assert metrics == cmm.evaluate(experiment, plain)

@@ -4,11 +4,11 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
-from flexarm_control.evaluation.recording import count_messages, read_recording
-from flexarm_control.experiments import flexible_arm, runner, study_module
-from flexarm_control.experiments.ros_run import run_through_ros
-from flexarm_control.experiments.runner import reference_trajectory, sample_count
+from flexarm_control.evaluation.recording import read_recording
+from flexarm_control.experiments import flexible_arm, runner
 from flexarm_plants.flexible_arm import ENCODER_STEP
+from study_checks import (
+    assert_registered, assert_ros_equals_plain, ros_and_plain_runs, samples_and_messages)
 
 #: This helper's ROS domains are 201..209; the study runs use 201/202.
 DOMAIN_ID = 205
@@ -23,33 +23,23 @@ def short_experiment():
 
 @pytest.fixture(scope='module')
 def ros_run(tmp_path_factory):
-    experiment = short_experiment()
-    bag = run_through_ros(experiment, str(tmp_path_factory.mktemp('arm')),
-                          domain_id=DOMAIN_ID, timeout=300, verbose=False)
-    return experiment, bag, runner.run_plain_loop(experiment)
+    return ros_and_plain_runs(short_experiment(), tmp_path_factory.mktemp('arm'), DOMAIN_ID)
 
 
 def test_study_is_registered():
-    assert study_module('flexible-arm') is flexible_arm
-    names = flexible_arm.experiments()
-    assert len(names) == len(flexible_arm.LAWS) * 3 * 2
-    assert 'arm-gpi-omega1x-coulomb' in names and 'arm-gpi-stated-omega1.3x-frictionless' in names
+    assert_registered('flexible-arm', flexible_arm, len(flexible_arm.LAWS) * 3 * 2,
+                      'arm-gpi-omega1x-coulomb', 'arm-gpi-stated-omega1.3x-frictionless')
 
 
 def test_ros_run_equals_plain_loop(ros_run):
     experiment, bag, plain = ros_run
-    n = sample_count(experiment, reference_trajectory(experiment, 0.001), 0.001)
-    counts = count_messages(bag)
+    n, counts = samples_and_messages(experiment, bag, 0.001)
     assert counts['/joint_states'] == n and counts['/joint_commands'] == n
     assert counts['/coupling_torque'] == n
     ros = read_recording(bag)
     assert ros.truth_names == ('motor', 'tip')
-    assert_allclose(ros.times, plain.times, rtol=0, atol=1e-12)
-    for name in ('position', 'effort', 'command', 'true_position', 'true_velocity',
-                 'true_effort', 'coupling_torque'):
-        assert_allclose(getattr(ros, name), getattr(plain, name), rtol=0, atol=1e-9,
-                        err_msg=name)
-    assert not np.isnan(ros.command).any()
+    assert_ros_equals_plain(ros, plain, ('position', 'effort', 'command', 'true_position',
+                                         'true_velocity', 'true_effort', 'coupling_torque'))
 
 
 def test_ros_run_tip_error_converges_below_one_encoder_step(ros_run):
