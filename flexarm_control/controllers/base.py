@@ -253,10 +253,13 @@ class ControlLaw:
     and ``set_state(state)``; ``_use_gains(gains)`` validates and stores gains (called
     by the constructor and :meth:`set_gains`' default).
 
+    The constructor is every law's: ``Law(gains, sample_time, limits=None)``, each law's
+    docstring naming its gains dataclass.
+
     Parameters
     ----------
     gains : dataclass
-        The law's gains.
+        The law's gains (its frozen gains dataclass, validated).
     sample_time : float
         Controller sample time Ts in s (> 0).
     limits : LawLimits, optional

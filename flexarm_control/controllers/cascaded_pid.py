@@ -65,15 +65,7 @@ class CascadedPid(ControlLaw):
     """
     Velocity PI inside a position PD with filtered derivative, for one joint.
 
-    Parameters
-    ----------
-    gains : CascadedPidGains
-        Gains and options.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
-    limits : LawLimits, optional
-        Input plausibility and state bounds (see ``ControlLaw``).
-
+    Gains: :class:`CascadedPidGains`; constructor parameters as for ``ControlLaw``.
     """
 
     controller_type = 'cascaded_pid'

@@ -145,12 +145,7 @@ class Ddic(SlidingModeLaw):
     """
     Discretized discontinuous integral control of one joint (the published discrete law).
 
-    Parameters
-    ----------
-    gains : DdicGains
-        Gains and limits.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
+    Gains: :class:`DdicGains`; constructor parameters as for ``ControlLaw``.
 
     Raises
     ------

@@ -149,13 +149,7 @@ class Dic(SlidingModeLaw):
     """
     Discontinuous integral sliding-mode control of one joint (continuous law, sampled).
 
-    Parameters
-    ----------
-    gains : DicGains
-        Gains and limits.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
-
+    Gains: :class:`DicGains`; constructor parameters as for ``ControlLaw``.
     """
 
     controller_type = 'dic'

@@ -103,14 +103,7 @@ class TwoStageGpi(ControlLaw):
     """
     Two-stage GPI tip-position controller for one flexible joint.
 
-    Parameters
-    ----------
-    gains : TwoStageGpiGains
-        Estimates, poles and options.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
-    limits : LawLimits, optional
-        Input plausibility and state bounds (see ``ControlLaw``).
+    Gains: :class:`TwoStageGpiGains`; constructor parameters as for ``ControlLaw``.
 
     Notes
     -----

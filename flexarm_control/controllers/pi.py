@@ -111,13 +111,7 @@ class PositionPi(_IntegratingLaw):
     """
     Position PI with optional reference feed-forward, for one joint.
 
-    Parameters
-    ----------
-    gains : PositionPiGains
-        Gains and limit.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
-
+    Gains: :class:`PositionPiGains`; constructor parameters as for ``ControlLaw``.
     """
 
     controller_type = 'pi'
@@ -148,13 +142,7 @@ class IntegralController(_IntegratingLaw):
     on the flexible arm (the ``s`` coefficient of its closed loop is zero as well); the I-P
     form has the PI's closed-loop poles without the PI's zero (docs/flexible_arm.md).
 
-    Parameters
-    ----------
-    gains : IntegralGains
-        Gain and limit.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
-
+    Gains: :class:`IntegralGains`; constructor parameters as for ``ControlLaw``.
     """
 
     controller_type = 'integral'

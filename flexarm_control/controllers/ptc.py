@@ -118,15 +118,8 @@ class PrecisionTracking(ControlLaw):
     """
     Feedback PTC ``u = Qc(z^-1) e`` of one axis.
 
-    Parameters
-    ----------
-    gains : PrecisionTrackingGains
-        Coefficients and limits.
-    sample_time : float
-        Ts [s], > 0; the coefficients are valid for the sample time they were designed at.
-    limits : LawLimits, optional
-        Input plausibility and state bounds (see ``ControlLaw``).
-
+    Gains: :class:`PrecisionTrackingGains` (valid for the sample time they were designed
+    at); constructor parameters as for ``ControlLaw``.
     """
 
     controller_type = 'ptc'

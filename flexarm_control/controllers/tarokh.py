@@ -82,13 +82,7 @@ class Tarokh(SlidingModeLaw):
     """
     Tarokh's three-term controller for one joint, sampled.
 
-    Parameters
-    ----------
-    gains : TarokhGains
-        Gains and limits.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
-
+    Gains: :class:`TarokhGains`; constructor parameters as for ``ControlLaw``.
     """
 
     controller_type = 'tarokh'
