@@ -170,6 +170,37 @@ def invalid_input(name, value, bound, bound_name):
                               f'{bound:g} (limits.{bound_name})')
 
 
+def clip_with_conditional_integration(command, state, held_state, drive, limit):
+    """
+    Saturate a command at ``+-limit``, freezing the integration that would wind it up.
+
+    The anti-windup of every integrating law: ``command(state)`` is the unsaturated output
+    with the integrator(s) advanced this sample. If it is clipped and ``drive`` (the sign of
+    the integrator's input) pushes it further into the limit, the integrator keeps its value
+    (``held_state``, conditional integration) and the command is computed again from it.
+
+    Returns
+    -------
+    effort : float
+        The command clipped to ``+-limit``.
+    unsaturated : float
+        ``command`` of the state returned.
+    saturated : bool
+        Whether the command with the advanced state was clipped.
+    state
+        ``state`` or, when integration was frozen, ``held_state``.
+
+    """
+    unsaturated = command(state)
+    effort = min(max(unsaturated, -limit), limit)
+    saturated = bool(effort != unsaturated)
+    if saturated and drive * unsaturated > 0.0:
+        state = held_state
+        unsaturated = command(state)
+        effort = min(max(unsaturated, -limit), limit)
+    return effort, unsaturated, saturated, state
+
+
 def _bound_field(default, description, unit):
     return gain_field(default, description, unit, minimum=1e-300)
 

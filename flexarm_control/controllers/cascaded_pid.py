@@ -25,7 +25,8 @@ import math
 import numpy as np
 
 from flexarm_control.controllers.base import (
-    check_gains, ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, ControlLaw, ControlOutput, gain_field,
+    JointMeasurement, ReferenceSample)
 
 
 @dataclass(frozen=True)
@@ -113,16 +114,11 @@ class CascadedPid(ControlLaw):
             bound = g.integral_limit / g.velocity_ki
             integral = min(max(integral, -bound), bound)
 
-        unsaturated = (g.velocity_kp * velocity_error + g.velocity_ki * integral
-                       + g.acceleration_feedforward * reference.acceleration)
-        effort = min(max(unsaturated, -g.output_limit), g.output_limit)
-        saturated = bool(effort != unsaturated)
-        if saturated and integrated * unsaturated > 0.0:
-            # Conditional integration: do not wind further into the limit.
-            integral = self._integral
-            unsaturated = (g.velocity_kp * velocity_error + g.velocity_ki * integral
-                           + g.acceleration_feedforward * reference.acceleration)
-            effort = min(max(unsaturated, -g.output_limit), g.output_limit)
+        proportional = g.velocity_kp * velocity_error
+        feedforward = g.acceleration_feedforward * reference.acceleration
+        effort, unsaturated, saturated, integral = clip_with_conditional_integration(
+            lambda i: proportional + g.velocity_ki * i + feedforward,
+            integral, self._integral, integrated, g.output_limit)
         if g.output_filter_time > 0.0:
             effort = self._output + ts / (g.output_filter_time + ts) * (effort - self._output)
 

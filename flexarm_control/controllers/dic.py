@@ -39,7 +39,8 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    check_gains, ControlOutput, flag_field, gain_field, JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, ControlOutput, flag_field, gain_field,
+    JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
     refuse_failed, sliding_variable, StabilityCondition, SlidingModeLaw, switching)
 
@@ -184,17 +185,11 @@ class Dic(SlidingModeLaw):
         s = switching(sigma, g.boundary_layer)
         cap = min(g.estimate_limit, g.output_limit)
         estimate = min(max(self._estimate + g.h * ts * s, -cap), cap)
-        unsaturated = g.l * sigma + g.k * s + estimate
-        effort = min(max(unsaturated, -g.output_limit), g.output_limit)
-        saturated = bool(effort != unsaturated)
-        if saturated and s * unsaturated > 0.0:
-            # Conditional integration: do not wind the estimate further into the limit.
-            estimate = self._estimate
-            unsaturated = g.l * sigma + g.k * s + estimate
-            effort = min(max(unsaturated, -g.output_limit), g.output_limit)
-            saturated = bool(effort != unsaturated)
+        linear_and_switching = g.l * sigma + g.k * s
+        effort, unsaturated, _, estimate = clip_with_conditional_integration(
+            lambda e: linear_and_switching + e, estimate, self._estimate, s, g.output_limit)
         self._estimate = estimate
         return ControlOutput(
-            effort=effort, effort_unsaturated=unsaturated, saturated=saturated,
+            effort=effort, effort_unsaturated=unsaturated, saturated=bool(effort != unsaturated),
             internals={'sigma': sigma, 'switching': g.k * s,
                        'disturbance_estimate': estimate})

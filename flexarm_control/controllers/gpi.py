@@ -46,7 +46,8 @@ import math
 import numpy as np
 
 from flexarm_control.controllers.base import (
-    check_gains, ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, ControlLaw, ControlOutput, gain_field,
+    JointMeasurement, ReferenceSample)
 from flexarm_control.design.gpi_design import gpi_design
 
 
@@ -230,17 +231,11 @@ class TwoStageGpi(ControlLaw):
                                              + self._ff_vel * omega_m_flat)
         decoupling = g.decoupling_gain * gamma
         feedback = self._b2 * inner_error + self._r2 * inner_lag
-        uc = feedforward + feedback + self._r1 * integral
-        unsaturated = uc + decoupling
-        limit = g.output_limit
-        effort = min(max(unsaturated, -limit), limit)
-        saturated = bool(effort != unsaturated)
-        if saturated and increment * unsaturated > 0.0:
-            # Conditional integration: do not wind further into the limit.
-            integral = self._integral
-            uc = feedforward + feedback + self._r1 * integral
-            unsaturated = uc + decoupling
-            effort = min(max(unsaturated, -limit), limit)
+        r1 = self._r1
+        effort, unsaturated, saturated, integral = clip_with_conditional_integration(
+            lambda i: feedforward + feedback + r1 * i + decoupling,  # u_c + decoupling
+            integral, self._integral, increment, g.output_limit)
+        uc = feedforward + feedback + r1 * integral
 
         self._outer_lag = outer_lag
         self._outer_prev = outer_error

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import math
 
 from flexarm_control.controllers.base import (
-    check_gains, ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, ControlLaw, ControlOutput, gain_field,
+    JointMeasurement, ReferenceSample)
 
 
 @dataclass(frozen=True)
@@ -95,14 +96,8 @@ class _IntegratingLaw(ControlLaw):
         """Saturate ``static + I`` with conditional integration of ``ki Ts error``."""
         g = self._gains
         integral = self._integral + g.ki * self._ts * error
-        unsaturated = static + integral
-        limit = g.output_limit
-        effort = min(max(unsaturated, -limit), limit)
-        saturated = bool(effort != unsaturated)
-        if saturated and error * unsaturated > 0.0:
-            integral = self._integral
-            unsaturated = static + integral
-            effort = min(max(unsaturated, -limit), limit)
+        effort, unsaturated, saturated, integral = clip_with_conditional_integration(
+            lambda i: static + i, integral, self._integral, error, g.output_limit)
         self._integral = integral
         return effort, unsaturated, saturated, integral
 

@@ -28,7 +28,8 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    check_gains, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, ControlOutput, gain_field,
+    JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
     sliding_variable, SlidingModeLaw, switching)
 
@@ -153,20 +154,16 @@ class Tarokh(SlidingModeLaw):
         int_abs_eta = min(self._int_abs_eta + ts * abs(eta), g.integral_abs_limit)
         s = switching(eta, g.boundary_layer)
 
-        def command(i2, i1):
+        def command(integrals):
+            i2, i1 = integrals
             return g.k * eta + g.p * eta * i2 + g.q * s * i1
 
-        unsaturated = command(int_eta2, int_abs_eta)
-        effort = min(max(unsaturated, -g.output_limit), g.output_limit)
-        saturated = bool(effort != unsaturated)
-        if saturated and eta * unsaturated > 0.0:
-            # Conditional integration: the growing terms have the sign of eta.
-            int_eta2, int_abs_eta = self._int_eta2, self._int_abs_eta
-            unsaturated = command(int_eta2, int_abs_eta)
-            effort = min(max(unsaturated, -g.output_limit), g.output_limit)
-            saturated = bool(effort != unsaturated)
+        # The growing terms have the sign of eta: it is what drives them into the limit.
+        effort, unsaturated, _, (int_eta2, int_abs_eta) = clip_with_conditional_integration(
+            command, (int_eta2, int_abs_eta), (self._int_eta2, self._int_abs_eta), eta,
+            g.output_limit)
         self._int_eta2 = int_eta2
         self._int_abs_eta = int_abs_eta
         return ControlOutput(
-            effort=effort, effort_unsaturated=unsaturated, saturated=saturated,
+            effort=effort, effort_unsaturated=unsaturated, saturated=bool(effort != unsaturated),
             internals={'eta': eta, 'int_eta2': int_eta2, 'int_abs_eta': int_abs_eta})
