@@ -51,9 +51,10 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    check_gains, ControlOutput, flag_field, gain_field, JointMeasurement, ReferenceSample)
+    check_gains, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
-    refuse_failed, sliding_variable, StabilityCondition, SlidingModeLaw, switching)
+    enforce_conditions_field, estimate_limit_field, refuse_failed, sliding_slope_field,
+    sliding_variable, StabilityCondition, SlidingModeLaw, switching, switching_gain_field)
 
 
 @dataclass(frozen=True)
@@ -68,10 +69,8 @@ class DdicGains:
     :class:`Ddic` (which knows Ts) at construction and in :meth:`Ddic.set_gains`.
     """
 
-    c: float = gain_field(
-        20.0, 'sliding-surface slope: sigma = c*e + de/dt', '1/s')
-    k: float = gain_field(
-        0.05, 'switching gain on sign(sigma)', 'N·m')
+    c: float = sliding_slope_field()
+    k: float = switching_gain_field()
     ke: float = gain_field(
         0.05, 'estimator gain: fraction of the estimation error corrected per sample', '1')
     inertia: float = gain_field(
@@ -82,13 +81,11 @@ class DdicGains:
         'rad/s')
     output_limit: float = gain_field(
         math.inf, 'saturation of the torque command', 'N·m')
-    estimate_limit: float = gain_field(
-        math.inf, 'bound on |psi_hat| (it is also bounded by output_limit)', 'N·m')
+    estimate_limit: float = estimate_limit_field()
     disturbance_rate_bound: float = gain_field(
         0.0, 'Delta_psi: bound on the discrete derivative of the mean disturbance '
         '(0: not declared)', 'N·m/s')
-    enforce_stability_conditions: bool = flag_field(
-        True, 'refuse gains violating a declared stability condition (false: report)')
+    enforce_stability_conditions: bool = enforce_conditions_field()
 
     def __post_init__(self):
         check_gains(self, positive=('c',), limits=('output_limit', 'estimate_limit'),

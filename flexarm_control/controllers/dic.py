@@ -39,10 +39,11 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    check_gains, clip_with_conditional_integration, ControlOutput, flag_field, gain_field,
+    check_gains, clip_with_conditional_integration, ControlOutput, gain_field,
     JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
-    refuse_failed, sliding_variable, StabilityCondition, SlidingModeLaw, switching)
+    enforce_conditions_field, estimate_limit_field, refuse_failed, sliding_slope_field,
+    sliding_variable, StabilityCondition, SlidingModeLaw, switching, switching_gain_field)
 
 LN2_MARGIN = 1.0 - math.log(2.0)
 
@@ -62,12 +63,10 @@ class DicGains:
     outside the theorem, e.g. the very small ``k`` the paper recommends).
     """
 
-    c: float = gain_field(
-        20.0, 'sliding-surface slope: sigma = c*e + de/dt', '1/s')
+    c: float = sliding_slope_field()
     l: float = gain_field(  # noqa: E741 -- the paper's name for the linear gain
         10.0, 'linear gain on sigma', 'N·m·s/rad')
-    k: float = gain_field(
-        0.05, 'switching gain on sign(sigma)', 'N·m')
+    k: float = switching_gain_field()
     h: float = gain_field(
         20.0, 'rate of the disturbance-estimate integrator (h*sign(sigma))', 'N·m/s')
     boundary_layer: float = gain_field(
@@ -75,8 +74,7 @@ class DicGains:
         'rad/s')
     output_limit: float = gain_field(
         math.inf, 'saturation of the torque command', 'N·m')
-    estimate_limit: float = gain_field(
-        math.inf, 'bound on |psi_hat| (it is also bounded by output_limit)', 'N·m')
+    estimate_limit: float = estimate_limit_field()
     disturbance_bound: float = gain_field(
         0.0, 'Delta0 with |psi| < Delta0 (0: not declared)', 'N·m')
     disturbance_rate_bound: float = gain_field(
@@ -84,8 +82,7 @@ class DicGains:
     inertia: float = gain_field(
         1.0, 'joint inertia J in the stability check only (1: the printed unit-gain form)',
         'kg·m²', minimum=1e-12)
-    enforce_stability_conditions: bool = flag_field(
-        True, 'refuse gains violating a declared stability condition (false: report)')
+    enforce_stability_conditions: bool = enforce_conditions_field()
 
     def __post_init__(self):
         check_gains(self, positive=('c',), limits=('output_limit', 'estimate_limit'),

@@ -2,14 +2,15 @@
 Pieces shared by the sliding-mode-type laws (DIC, DDIC, Tarokh), no ROS.
 
 The sliding variable ``sigma = c*e + de/dt`` (Tarokh's ``eta = lam*e + de/dt``), the
-switching function with an optional boundary layer, and the stability conditions each law
-checks and reports.
+switching function with an optional boundary layer, the gains DIC and DDIC share, and the
+stability conditions each law checks and reports.
 """
 
 from dataclasses import dataclass
+import math
 from typing import List, Optional
 
-from flexarm_control.controllers.base import ControlLaw
+from flexarm_control.controllers.base import ControlLaw, flag_field, gain_field
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,31 @@ class StabilityCondition:
         status = {True: 'PASS', False: 'FAIL', None: 'not checked'}[self.holds]
         note = '' if self.enforced or self.holds is None else ', not enforced'
         return f'{status}: {self.name} ({self.kind}{note}; {self.detail})'
+
+
+# The gains DIC and DDIC share, declared once. Not a base dataclass: its fields would come
+# first, and each gains class (its ROS parameters) keeps its own order.
+
+def sliding_slope_field():
+    """Declare ``c``, the slope of the sliding surface ``sigma = c*e + de/dt``."""
+    return gain_field(20.0, 'sliding-surface slope: sigma = c*e + de/dt', '1/s')
+
+
+def switching_gain_field():
+    """Declare ``k``, the gain on ``sign(sigma)``."""
+    return gain_field(0.05, 'switching gain on sign(sigma)', 'N·m')
+
+
+def estimate_limit_field():
+    """Declare ``estimate_limit``, the bound on the disturbance estimate ``|psi_hat|``."""
+    return gain_field(
+        math.inf, 'bound on |psi_hat| (it is also bounded by output_limit)', 'N·m')
+
+
+def enforce_conditions_field():
+    """Declare ``enforce_stability_conditions`` (see :func:`refuse_failed`)."""
+    return flag_field(
+        True, 'refuse gains violating a declared stability condition (false: report)')
 
 
 def switching(sigma, boundary_layer):
