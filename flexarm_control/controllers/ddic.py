@@ -53,8 +53,9 @@ from typing import List
 from flexarm_control.controllers.base import (
     check_gains, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
-    enforce_conditions_field, estimate_limit_field, refuse_failed, sliding_slope_field,
-    sliding_variable, StabilityCondition, SlidingModeLaw, switching, switching_gain_field)
+    clip_estimate, enforce_conditions_field, estimate_limit_field, refuse_failed,
+    sliding_slope_field, sliding_variable, StabilityCondition, SlidingModeLaw, switching,
+    switching_gain_field)
 
 
 @dataclass(frozen=True)
@@ -169,8 +170,7 @@ class Ddic(SlidingModeLaw):
         """
         self._check(gains)
         self._gains = gains
-        cap = min(gains.estimate_limit, gains.output_limit)
-        self._estimate = min(max(self._estimate, -cap), cap)
+        self._estimate = clip_estimate(self._estimate, gains)
 
     def reset(self):
         """Forget all history; the next sample is a first sample (``gamma = 0``)."""
@@ -203,8 +203,7 @@ class Ddic(SlidingModeLaw):
                      + self._previous_effort - self._estimate)
         else:
             gamma = 0.0
-        cap = min(g.estimate_limit, g.output_limit)
-        estimate = min(max(self._estimate + g.ke * gamma, -cap), cap)
+        estimate = clip_estimate(self._estimate + g.ke * gamma, g)
         switching_term = g.k * switching(sigma, g.boundary_layer)
         unsaturated = switching_term + estimate
         effort = min(max(unsaturated, -g.output_limit), g.output_limit)

@@ -42,8 +42,9 @@ from flexarm_control.controllers.base import (
     check_gains, clip_with_conditional_integration, ControlOutput, gain_field,
     JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
-    enforce_conditions_field, estimate_limit_field, refuse_failed, sliding_slope_field,
-    sliding_variable, StabilityCondition, SlidingModeLaw, switching, switching_gain_field)
+    clip_estimate, enforce_conditions_field, estimate_limit_field, refuse_failed,
+    sliding_slope_field, sliding_variable, StabilityCondition, SlidingModeLaw, switching,
+    switching_gain_field)
 
 LN2_MARGIN = 1.0 - math.log(2.0)
 
@@ -156,8 +157,7 @@ class Dic(SlidingModeLaw):
     def set_gains(self, gains: DicGains):
         """Change gains bumplessly: the estimate (a torque) is kept, clamped to new limits."""
         self._gains = gains
-        cap = min(gains.estimate_limit, gains.output_limit)
-        self._estimate = min(max(self._estimate, -cap), cap)
+        self._estimate = clip_estimate(self._estimate, gains)
 
     def reset(self):
         """Forget the disturbance estimate."""
@@ -180,8 +180,7 @@ class Dic(SlidingModeLaw):
         g, ts = self._gains, self._ts
         sigma = sliding_variable(g.c, reference, measurement)
         s = switching(sigma, g.boundary_layer)
-        cap = min(g.estimate_limit, g.output_limit)
-        estimate = min(max(self._estimate + g.h * ts * s, -cap), cap)
+        estimate = clip_estimate(self._estimate + g.h * ts * s, g)
         linear_and_switching = g.l * sigma + g.k * s
         effort, unsaturated, _, estimate = clip_with_conditional_integration(
             lambda e: linear_and_switching + e, estimate, self._estimate, s, g.output_limit)

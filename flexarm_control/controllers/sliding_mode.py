@@ -74,6 +74,12 @@ def enforce_conditions_field():
         True, 'refuse gains violating a declared stability condition (false: report)')
 
 
+def clip_estimate(estimate, gains):
+    """Return a disturbance estimate clipped to ``+-min(estimate_limit, output_limit)``."""
+    cap = min(gains.estimate_limit, gains.output_limit)
+    return min(max(estimate, -cap), cap)
+
+
 def switching(sigma, boundary_layer):
     """Return ``sign(sigma)`` (``boundary_layer == 0``) or ``sat(sigma/boundary_layer)``."""
     if boundary_layer > 0.0:
