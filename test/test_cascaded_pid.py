@@ -11,6 +11,7 @@ from flexarm_control.controllers.base import (
 from flexarm_control.controllers.cascaded_pid import (
     cascade_characteristic_polynomial, CascadedPid, CascadedPidGains, tune_cascaded_pid)
 from law_faults import assert_recovers, CASES, fault_cases
+from simple_joints import blocked_joint
 
 INERTIA = 0.2
 POLES = np.array([-10.0, -40.0, -80.0, -300.0])
@@ -98,16 +99,14 @@ def test_anti_windup_bounds_integral_under_saturation():
                              output_limit=1.0)
     pid = CascadedPid(gains, ts)
     # A joint held still (blocked) with a large error: the output saturates.
-    for _ in range(5000):
-        out = pid.update(ReferenceSample(1.0), JointMeasurement(0.0, 0.0))
+    for out in blocked_joint(pid, 5000):
         assert abs(out.effort) <= 1.0
     integral_term = out.internals['integral_term']
     # Conditional integration stops the integral once it alone reaches the limit region:
     # it cannot exceed the output limit (without anti-windup it would reach 50*20*5 = 5000).
     assert integral_term <= 1.0 + 1e-12
     # Releasing: when the error reverses, the output leaves saturation within a few samples.
-    for k in range(50):
-        out = pid.update(ReferenceSample(-1.0), JointMeasurement(0.0, 0.0))
+    for k, out in enumerate(blocked_joint(pid, 50, reference=-1.0)):
         if out.effort < 0.0:
             break
     assert k < 5
@@ -117,8 +116,7 @@ def test_integral_limit_clamps_integral_term():
     gains = CascadedPidGains(position_kp=10.0, velocity_kp=1.0, velocity_ki=100.0,
                              integral_limit=0.3)
     pid = CascadedPid(gains, 1e-3)
-    for _ in range(1000):
-        out = pid.update(ReferenceSample(1.0), JointMeasurement(0.0, 0.0))
+    *_, out = blocked_joint(pid, 1000)
     assert_allclose(out.internals['integral_term'], 0.3, rtol=1e-12)
 
 

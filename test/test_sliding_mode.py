@@ -21,27 +21,12 @@ from flexarm_control.controllers.base import (
 from flexarm_control.controllers.ddic import Ddic, DdicGains
 from flexarm_control.controllers.dic import Dic, DicGains, LN2_MARGIN
 from law_faults import assert_recovers, CASES, fault_cases
+from simple_joints import blocked_joint, disturbance, INERTIA, zoh_step
 
-INERTIA = 0.2
-AMPLITUDE, OMEGA, BIAS = 0.3, 2.0, 0.1
 SAMPLE_TIMES = (1e-3, 5e-4, 2.5e-4)
 DURATION, TAIL = 6.0, 2.0
 DIC_GAINS = dict(c=20.0, l=10.0, k=0.05, h=20.0)
 DDIC_GAINS = dict(c=20.0, k=0.05, ke=0.1, inertia=INERTIA)
-
-
-def disturbance(t):
-    return AMPLITUDE * np.sin(OMEGA * t) + BIAS
-
-
-def zoh_step(q, v, u, t0, ts):
-    """Exact step of ``J*q'' = u + d(t)`` over [t0, t0 + ts] with u held."""
-    c0, s0 = math.cos(OMEGA * t0), math.sin(OMEGA * t0)
-    c1, s1 = math.cos(OMEGA * (t0 + ts)), math.sin(OMEGA * (t0 + ts))
-    dv = (u * ts + BIAS * ts + AMPLITUDE * (c0 - c1) / OMEGA) / INERTIA
-    dq = ts * v + (0.5 * (u + BIAS) * ts * ts
-                   + AMPLITUDE / OMEGA * (ts * c0 - (s1 - s0) / OMEGA)) / INERTIA
-    return q + dq, v + dv
 
 
 def regulation(t):
@@ -293,16 +278,14 @@ def test_nan_never_becomes_a_command_and_state_is_kept(make):
                                                   (Ddic, DdicGains, DDIC_GAINS)])
 def test_saturation_and_bounded_estimate_on_a_blocked_joint(cls, gains_cls, base):
     law = cls(gains_cls(**{**base, 'output_limit': 0.5}), 1e-3)
-    for _ in range(3000):
-        out = law.update(ReferenceSample(1.0), JointMeasurement(0.0, 0.0))
+    for out in blocked_joint(law, 3000):
         assert abs(out.effort) <= 0.5
     # Held at the limit (conditional integration stops the estimate within one increment
     # of it: h*Ts = 0.02 for DIC, ke*k = 0.005 for DDIC).
     assert 0.5 - 0.02 <= out.effort <= 0.5
     assert abs(out.internals['disturbance_estimate']) <= 0.5
     # Released (the error reverses): the command leaves the limit within a few samples.
-    for i in range(100):
-        out = law.update(ReferenceSample(-1.0), JointMeasurement(0.0, 0.0))
+    for i, out in enumerate(blocked_joint(law, 100, reference=-1.0)):
         if out.effort < 0.0:
             break
     assert i < 60

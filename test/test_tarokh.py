@@ -11,22 +11,11 @@ from flexarm_control.controllers.base import (
     InvalidMeasurement, JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.tarokh import gain_bound, Tarokh, TarokhGains
 from law_faults import assert_recovers, CASES, fault_cases
+from simple_joints import blocked_joint, INERTIA, zoh_step
 
-INERTIA = 0.2
-AMPLITUDE, OMEGA, BIAS = 0.3, 2.0, 0.1
 TS = 1e-3
 PD = dict(lam=20.0, k=10.0, inertia=INERTIA)
 FULL = dict(PD, p=1e4, q=100.0, boundary_layer=0.01)
-
-
-def zoh_step(q, v, u, t0, ts):
-    """Exact step of ``J*q'' = u + 0.3*sin(2t) + 0.1`` over one sample with u held."""
-    c0, s0 = math.cos(OMEGA * t0), math.sin(OMEGA * t0)
-    c1, s1 = math.cos(OMEGA * (t0 + ts)), math.sin(OMEGA * (t0 + ts))
-    dv = (u * ts + BIAS * ts + AMPLITUDE * (c0 - c1) / OMEGA) / INERTIA
-    dq = ts * v + (0.5 * (u + BIAS) * ts * ts
-                   + AMPLITUDE / OMEGA * (ts * c0 - (s1 - s0) / OMEGA)) / INERTIA
-    return q + dq, v + dv
 
 
 def simulate(law, duration=10.0, q0=0.01):
@@ -104,8 +93,7 @@ def test_unlimited_integrals_destabilize_the_sampled_loop_and_limits_prevent_it(
 
 def test_integrals_frozen_while_saturated():
     law = Tarokh(TarokhGains(**FULL, output_limit=0.5), TS)
-    for _ in range(2000):
-        out = law.update(ReferenceSample(1.0), JointMeasurement(0.0, 0.0))
+    for out in blocked_joint(law, 2000):
         assert abs(out.effort) <= 0.5
     # k*eta = 200 N·m alone saturates: the integrals never grow.
     assert out.effort == 0.5
