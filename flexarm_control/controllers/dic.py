@@ -185,6 +185,7 @@ class Dic(SlidingModeLaw):
         effort, unsaturated, _, estimate = clip_with_conditional_integration(
             lambda e: linear_and_switching + e, estimate, self._estimate, s, g.output_limit)
         self._estimate = estimate
+        # ``saturated``: whether the command sent is clipped (with the estimate kept).
         return ControlOutput(
             effort=effort, effort_unsaturated=unsaturated, saturated=bool(effort != unsaturated),
             internals={'sigma': sigma, 'switching': g.k * s,

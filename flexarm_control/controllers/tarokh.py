@@ -164,6 +164,7 @@ class Tarokh(SlidingModeLaw):
             g.output_limit)
         self._int_eta2 = int_eta2
         self._int_abs_eta = int_abs_eta
+        # ``saturated``: whether the command sent is clipped (with the integrals kept).
         return ControlOutput(
             effort=effort, effort_unsaturated=unsaturated, saturated=bool(effort != unsaturated),
             internals={'eta': eta, 'int_eta2': int_eta2, 'int_abs_eta': int_abs_eta})
