@@ -39,9 +39,12 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    check_gains, ControlOutput, flag_field, gain_field, JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, ControlOutput, gain_field,
+    JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
-    refuse_failed, sliding_variable, StabilityCondition, SlidingModeLaw, switching)
+    clip_estimate, enforce_conditions_field, estimate_limit_field, refuse_failed,
+    sliding_slope_field, sliding_variable, StabilityCondition, SlidingModeLaw, switching,
+    switching_gain_field)
 
 LN2_MARGIN = 1.0 - math.log(2.0)
 
@@ -61,12 +64,10 @@ class DicGains:
     outside the theorem, e.g. the very small ``k`` the paper recommends).
     """
 
-    c: float = gain_field(
-        20.0, 'sliding-surface slope: sigma = c*e + de/dt', '1/s')
+    c: float = sliding_slope_field()
     l: float = gain_field(  # noqa: E741 -- the paper's name for the linear gain
         10.0, 'linear gain on sigma', 'N·m·s/rad')
-    k: float = gain_field(
-        0.05, 'switching gain on sign(sigma)', 'N·m')
+    k: float = switching_gain_field()
     h: float = gain_field(
         20.0, 'rate of the disturbance-estimate integrator (h*sign(sigma))', 'N·m/s')
     boundary_layer: float = gain_field(
@@ -74,8 +75,7 @@ class DicGains:
         'rad/s')
     output_limit: float = gain_field(
         math.inf, 'saturation of the torque command', 'N·m')
-    estimate_limit: float = gain_field(
-        math.inf, 'bound on |psi_hat| (it is also bounded by output_limit)', 'N·m')
+    estimate_limit: float = estimate_limit_field()
     disturbance_bound: float = gain_field(
         0.0, 'Delta0 with |psi| < Delta0 (0: not declared)', 'N·m')
     disturbance_rate_bound: float = gain_field(
@@ -83,8 +83,7 @@ class DicGains:
     inertia: float = gain_field(
         1.0, 'joint inertia J in the stability check only (1: the printed unit-gain form)',
         'kg·m²', minimum=1e-12)
-    enforce_stability_conditions: bool = flag_field(
-        True, 'refuse gains violating a declared stability condition (false: report)')
+    enforce_stability_conditions: bool = enforce_conditions_field()
 
     def __post_init__(self):
         check_gains(self, positive=('c',), limits=('output_limit', 'estimate_limit'),
@@ -149,13 +148,7 @@ class Dic(SlidingModeLaw):
     """
     Discontinuous integral sliding-mode control of one joint (continuous law, sampled).
 
-    Parameters
-    ----------
-    gains : DicGains
-        Gains and limits.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
-
+    Gains: :class:`DicGains`; constructor parameters as for ``ControlLaw``.
     """
 
     controller_type = 'dic'
@@ -164,8 +157,7 @@ class Dic(SlidingModeLaw):
     def set_gains(self, gains: DicGains):
         """Change gains bumplessly: the estimate (a torque) is kept, clamped to new limits."""
         self._gains = gains
-        cap = min(gains.estimate_limit, gains.output_limit)
-        self._estimate = min(max(self._estimate, -cap), cap)
+        self._estimate = clip_estimate(self._estimate, gains)
 
     def reset(self):
         """Forget the disturbance estimate."""
@@ -188,19 +180,13 @@ class Dic(SlidingModeLaw):
         g, ts = self._gains, self._ts
         sigma = sliding_variable(g.c, reference, measurement)
         s = switching(sigma, g.boundary_layer)
-        cap = min(g.estimate_limit, g.output_limit)
-        estimate = min(max(self._estimate + g.h * ts * s, -cap), cap)
-        unsaturated = g.l * sigma + g.k * s + estimate
-        effort = min(max(unsaturated, -g.output_limit), g.output_limit)
-        saturated = bool(effort != unsaturated)
-        if saturated and s * unsaturated > 0.0:
-            # Conditional integration: do not wind the estimate further into the limit.
-            estimate = self._estimate
-            unsaturated = g.l * sigma + g.k * s + estimate
-            effort = min(max(unsaturated, -g.output_limit), g.output_limit)
-            saturated = bool(effort != unsaturated)
+        estimate = clip_estimate(self._estimate + g.h * ts * s, g)
+        linear_and_switching = g.l * sigma + g.k * s
+        effort, unsaturated, _, estimate = clip_with_conditional_integration(
+            lambda e: linear_and_switching + e, estimate, self._estimate, s, g.output_limit)
         self._estimate = estimate
+        # ``saturated``: whether the command sent is clipped (with the estimate kept).
         return ControlOutput(
-            effort=effort, effort_unsaturated=unsaturated, saturated=saturated,
+            effort=effort, effort_unsaturated=unsaturated, saturated=bool(effort != unsaturated),
             internals={'sigma': sigma, 'switching': g.k * s,
                        'disturbance_estimate': estimate})

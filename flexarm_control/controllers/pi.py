@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import math
 
 from flexarm_control.controllers.base import (
-    check_gains, ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, ControlLaw, ControlOutput, gain_field,
+    JointMeasurement, ReferenceSample)
 
 
 @dataclass(frozen=True)
@@ -95,14 +96,8 @@ class _IntegratingLaw(ControlLaw):
         """Saturate ``static + I`` with conditional integration of ``ki Ts error``."""
         g = self._gains
         integral = self._integral + g.ki * self._ts * error
-        unsaturated = static + integral
-        limit = g.output_limit
-        effort = min(max(unsaturated, -limit), limit)
-        saturated = bool(effort != unsaturated)
-        if saturated and error * unsaturated > 0.0:
-            integral = self._integral
-            unsaturated = static + integral
-            effort = min(max(unsaturated, -limit), limit)
+        effort, unsaturated, saturated, integral = clip_with_conditional_integration(
+            lambda i: static + i, integral, self._integral, error, g.output_limit)
         self._integral = integral
         return effort, unsaturated, saturated, integral
 
@@ -111,13 +106,7 @@ class PositionPi(_IntegratingLaw):
     """
     Position PI with optional reference feed-forward, for one joint.
 
-    Parameters
-    ----------
-    gains : PositionPiGains
-        Gains and limit.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
-
+    Gains: :class:`PositionPiGains`; constructor parameters as for ``ControlLaw``.
     """
 
     controller_type = 'pi'
@@ -148,13 +137,7 @@ class IntegralController(_IntegratingLaw):
     on the flexible arm (the ``s`` coefficient of its closed loop is zero as well); the I-P
     form has the PI's closed-loop poles without the PI's zero (docs/flexible_arm.md).
 
-    Parameters
-    ----------
-    gains : IntegralGains
-        Gain and limit.
-    sample_time : float
-        Controller sample time Ts in s (> 0).
-
+    Gains: :class:`IntegralGains`; constructor parameters as for ``ControlLaw``.
     """
 
     controller_type = 'integral'
