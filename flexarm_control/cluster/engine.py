@@ -6,7 +6,7 @@ processes (default: this machine's core count), one thread each (a run is single
 Python; two threads would share one GIL), bound to 127.0.0.1, without the dashboard unless
 asked. ``tcp://HOST:PORT`` connects to a running ``dask scheduler`` whose ``dask worker``
 processes may be on other machines (``docs/cluster.md``; SLURM/PBS through dask-jobqueue,
-``config/cluster/jobqueue_slurm.py``).
+``config/cluster/slurm_study.py``).
 """
 
 import contextlib
