@@ -10,6 +10,11 @@ Measured in one run, on one machine (this machine's two cores):
 * ``startup_s``: the cluster start-up (the slower of the two; workers up and their
   imports done), timed apart and not in the others;
 * ``speedup`` = serial_s / min(local_s, cluster_s), ``efficiency`` = speedup / 2;
+* ``two_processes_s``: the machine's own ceiling, no Dask: the runs split in two halves
+  (alternate runs) over two plain worker processes started and warmed beforehand;
+  ``machine_efficiency`` = serial_s / (2 * two_processes_s) is what two cores of this
+  machine give two CPU-bound processes (a VM's two vCPUs need not be two whole cores),
+  ``dask_overhead`` = min(local_s, cluster_s) / two_processes_s what Dask adds to it;
 * ``identical``: every number of every run (positions, commands, metrics) equal to the
   serial run's, in both clusters;
 * ``kill_s`` / ``kill_identical``: ``local:2`` again with one worker SIGKILLed while it
@@ -68,6 +73,38 @@ def run_serial(experiments):
     t0 = time.monotonic()
     out = {e.name: fingerprint(r, evaluate(e, r))
            for e, r in ((e, run_plain_loop(e)) for e in experiments)}
+    return time.monotonic() - t0, out
+
+
+def _run_half(experiments):
+    from flexarm_control.experiments.runner import run_plain_loop
+    return {e.name: fingerprint(r, evaluate(e, r))
+            for e, r in ((e, run_plain_loop(e)) for e in experiments)}
+
+
+def _warm_process():
+    __import__('flexarm_control.experiments.runner')
+    return os.getpid()
+
+
+def start_two_processes():
+    """Two plain worker processes (no Dask), their imports done: the machine's ceiling."""
+    import concurrent.futures
+    import multiprocessing
+    pool = concurrent.futures.ProcessPoolExecutor(
+        2, mp_context=multiprocessing.get_context('spawn'))
+    # Two tasks at once, so that each process starts and imports.
+    futures = [pool.submit(_warm_process) for _ in range(2)]
+    [f.result() for f in futures]
+    return pool
+
+
+def run_two_processes(pool, experiments):
+    t0 = time.monotonic()
+    halves = [pool.submit(_run_half, experiments[i::2]) for i in range(2)]
+    out = {}
+    for half in halves:
+        out.update(half.result())
     return time.monotonic() - t0, out
 
 
@@ -138,15 +175,19 @@ def main(argv=None):
     parser.add_argument('--json', help='write the figures to this file')
     args = parser.parse_args(argv)
     experiments = sweep(args.runs)
-    times = {'serial': [], 'local': [], 'cluster': [], 'kill': []}
+    times = {'serial': [], 'two_processes': [], 'local': [], 'cluster': [], 'kill': []}
     identical = kill_identical = True
     killed_any = False
     with tempfile.TemporaryDirectory() as folder, contextlib.ExitStack() as stack:
         local_cluster, local_startup = start_local()
         stack.callback(local_cluster.close)
         address, separate_startup = start_separate(stack, folder)
+        pool = start_two_processes()
+        stack.callback(pool.shutdown)
         for repeat in range(args.repeats):
             serial_s, reference = run_serial(experiments)
+            two_s, got = run_two_processes(pool, experiments)
+            identical &= same(got, reference)
             local_s, got, _ = run_on(local_cluster, experiments)
             identical &= same(got, reference)
             cluster_s, got, _ = run_on(address, experiments)
@@ -154,10 +195,11 @@ def main(argv=None):
             kill_s, got, killed = run_on(local_cluster, experiments, kill=True)
             kill_identical &= same(got, reference)
             killed_any |= killed
-            for key, value in (('serial', serial_s), ('local', local_s),
-                               ('cluster', cluster_s), ('kill', kill_s)):
+            for key, value in (('serial', serial_s), ('two_processes', two_s),
+                               ('local', local_s), ('cluster', cluster_s), ('kill', kill_s)):
                 times[key].append(value)
-            print(f'repeat {repeat}: serial {serial_s:.2f} s, local:2 {local_s:.2f} s, '
+            print(f'repeat {repeat}: serial {serial_s:.2f} s, two plain processes '
+                  f'{two_s:.2f} s, local:2 {local_s:.2f} s, '
                   f'scheduler+2 workers {cluster_s:.2f} s, one worker killed '
                   f'{kill_s:.2f} s', flush=True)
     best = {k: min(v) for k, v in times.items()}
@@ -167,10 +209,15 @@ def main(argv=None):
                'cluster_s': best['cluster'], 'startup_s': max(local_startup, separate_startup),
                'speedup': speedup, 'efficiency': speedup / 2.0, 'identical': bool(identical),
                'kill_s': best['kill'], 'kill_identical': bool(kill_identical and killed_any),
+               'two_processes_s': best['two_processes'],
+               'machine_efficiency': best['serial'] / (2.0 * best['two_processes']),
+               'dask_overhead': min(best['local'], best['cluster']) / best['two_processes'],
                'all_s': times}
-    for key in ('serial_s', 'local_s', 'cluster_s', 'startup_s', 'kill_s'):
-        print(f'{key:>10}: {figures[key]:8.2f}')
-    print(f'   speedup: {speedup:8.2f}  (efficiency {speedup / 2:.2f} on 2 workers)')
+    for key in ('serial_s', 'two_processes_s', 'local_s', 'cluster_s', 'startup_s', 'kill_s'):
+        print(f'{key:>15}: {figures[key]:8.2f}')
+    print(f'        speedup: {speedup:8.2f}  (efficiency {speedup / 2:.2f} on 2 workers; '
+          f'two plain processes: {figures["machine_efficiency"]:.2f}; Dask '
+          f'{figures["dask_overhead"]:.3f}x their time)')
     print(f' identical: {identical}; with a worker killed: {figures["kill_identical"]}')
     if args.json:
         from flexarm_control.provenance import provenance
