@@ -30,6 +30,7 @@ from typing import Optional
 
 import numpy as np
 
+from flexarm_control.evaluation.closing import ClosedOnExit
 from flexarm_control.evaluation.errors import BagError
 from flexarm_control.evaluation.message_types import store_name, TypeResolver, user_types
 from flexarm_control.evaluation.progress import ProgressBar
@@ -77,7 +78,7 @@ class TopicInfo:
     offered_qos_profiles: tuple = ()
 
 
-class BagSource:
+class BagSource(ClosedOnExit):
     """
     An open rosbag2: its topics, raw messages and message types.
 
@@ -422,15 +423,6 @@ class BagSource:
         if self._tmpdir is not None:
             self._tmpdir.cleanup()
             self._tmpdir = None
-
-    def __enter__(self):
-        """Return the open bag."""
-        return self
-
-    def __exit__(self, *exc_info):
-        """Close the bag."""
-        self.close()
-        return False
 
 
 def _rows(rows):

@@ -17,6 +17,7 @@ import os
 import numpy as np
 
 from flexarm_control.evaluation.bag_source import open_bag
+from flexarm_control.evaluation.closing import ClosedOnExit
 from flexarm_control.evaluation.errors import BagError, one_line
 
 __all__ = ['Playback', 'PlayedTopic', 'RecordedQos', 'open_playback', 'parse_remaps',
@@ -134,7 +135,7 @@ def due_seconds(log_time_ns, first_ns, rate):
     return (int(log_time_ns) - int(first_ns)) * 1e-9 / rate
 
 
-class Playback:
+class Playback(ClosedOnExit):
     """
     An open bag, ready to be played (use as a context manager).
 
@@ -187,15 +188,6 @@ class Playback:
     def close(self):
         """Close the bag."""
         self.source.close()
-
-    def __enter__(self):
-        """Return the playback."""
-        return self
-
-    def __exit__(self, *exc_info):
-        """Close the bag."""
-        self.close()
-        return False
 
 
 def open_playback(bag_path, topics=None, exclude=(), remaps=None, start_offset=0.0,

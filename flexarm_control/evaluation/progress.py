@@ -8,13 +8,15 @@ and erases itself when done, so piped output and test logs stay clean.
 import sys
 import time
 
+from flexarm_control.evaluation.closing import ClosedOnExit
+
 __all__ = ['ProgressBar', 'MIN_MESSAGES_FOR_BAR']
 
 #: Below this many messages a read is too short to be worth a bar.
 MIN_MESSAGES_FOR_BAR = 200_000
 
 
-class ProgressBar:
+class ProgressBar(ClosedOnExit):
     """
     Count work units (messages) and draw ``label [#####.....]  45%  1.2M/2.6M msgs``.
 
@@ -83,15 +85,6 @@ class ProgressBar:
             self.stream.write('\r' + ' ' * len(self.render()) + '\r')
             self.stream.flush()
             self._drawn = False
-
-    def __enter__(self):
-        """Return the bar itself."""
-        return self
-
-    def __exit__(self, *exc_info):
-        """Erase the bar."""
-        self.close()
-        return False
 
 
 def _short(count):
