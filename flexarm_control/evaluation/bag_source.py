@@ -227,14 +227,21 @@ class BagSource(ClosedOnExit):
                            f'{present or "none"}')
         return info
 
-    def _check_readable(self, name):
+    def readable_topic(self, name, remedy='cannot evaluate it'):
+        """
+        Return the :class:`TopicInfo` of ``name`` if its messages can be read.
+
+        Readable: recorded with one type, serialized as CDR. Otherwise a :class:`BagError`
+        says why and ends in ``remedy`` (what the caller does about it, e.g. ``'exclude
+        it'``); a missing topic is one that lists the topics present.
+        """
         info = self.topic(name)
         if len(info.msgtypes) > 1:
             raise BagError(f'topic {name} was recorded with several types '
-                           f'({", ".join(info.msgtypes)}); cannot evaluate it')
+                           f'({", ".join(info.msgtypes)}); {remedy}')
         if info.serialization_format != 'cdr':
-            raise BagError(f'topic {name} is serialized as {info.serialization_format!r}; '
-                           'only CDR is supported')
+            raise BagError(f'topic {name} is serialized as {info.serialization_format!r} '
+                           f'(only CDR is supported); {remedy}')
         return info
 
     def blocks(self, names, progress=None):
@@ -263,7 +270,7 @@ class BagSource(ClosedOnExit):
 
         """
         names = list(dict.fromkeys(names))
-        infos = {name: self._check_readable(name) for name in names}
+        infos = {name: self.readable_topic(name) for name in names}
         progress = progress or ProgressBar(0, enabled=False)
         try:
             for storage_file in self._storages:
@@ -294,7 +301,7 @@ class BagSource(ClosedOnExit):
         RawMessages
 
         """
-        info = self._check_readable(name)
+        info = self.readable_topic(name)
         return join_blocks(name, info.msgtype,
                            [block for _, block in self.blocks([name], progress)])
 

@@ -239,13 +239,7 @@ def open_playback(bag_path, topics=None, exclude=(), remaps=None, start_offset=0
             raise BagError(f'bag {os.fspath(bag_path)!r}: no topic left to play')
         played = []
         for name in names:
-            info = source.topic(name)
-            if len(info.msgtypes) > 1:
-                raise BagError(f'topic {name} was recorded with several types '
-                               f'({", ".join(info.msgtypes)}); exclude it')
-            if info.serialization_format != 'cdr':
-                raise BagError(f'topic {name} is serialized as '
-                               f'{info.serialization_format!r}; only CDR can be played')
+            info = source.readable_topic(name, remedy='exclude it')
             played.append(PlayedTopic(name, (remaps or {}).get(name, name), info.msgtype,
                                       info.count if info.count is not None else -1,
                                       recorded_qos(info.offered_qos_profiles,
