@@ -2,7 +2,9 @@
 The one report writer of the evaluation.
 
 The terminal report, tables (text, CSV, JSON, Markdown), plots and results files of an
-evaluation, for any bag and for the plain loop alike.
+evaluation, for any bag and for the plain loop alike. The table writers (``write_csv``,
+``write_json``, ``write_markdown``) take the :class:`EvaluationResult` to write and the
+output file's ``path`` (str or os.PathLike), which they overwrite.
 """
 
 import csv
@@ -97,17 +99,11 @@ def format_table(result, title: str = '') -> str:
 
 def write_csv(result, path) -> None:
     """
-    Write the result as CSV.
+    Write the result as CSV to ``path``.
 
-    Parameters
-    ----------
-    result : EvaluationResult
-        Evaluation to write.
-    path : str or os.PathLike
-        Output file. Columns: ``kind, name, unit, max, rms, ei, mean, std,
-        samples, value, cutoff_hz``; ``kind`` is ``error`` (statistics
-        filled) or ``chattering`` (``value`` and ``cutoff_hz`` filled).
-
+    Columns: ``kind, name, unit, max, rms, ei, mean, std, samples, value, cutoff_hz``;
+    ``kind`` is ``error`` (statistics filled) or ``chattering`` (``value`` and
+    ``cutoff_hz`` filled).
     """
     fields = ['kind', 'name', 'unit', 'max', 'rms', 'ei', 'mean', 'std', 'samples',
               'value', 'cutoff_hz']
@@ -125,17 +121,7 @@ def write_csv(result, path) -> None:
 
 
 def write_json(result, path) -> None:
-    """
-    Write ``result.to_json_dict()`` as indented JSON, with its ``provenance``.
-
-    Parameters
-    ----------
-    result : EvaluationResult
-        Evaluation to write.
-    path : str or os.PathLike
-        Output file.
-
-    """
+    """Write ``result.to_json_dict()`` to ``path`` as indented JSON, with its ``provenance``."""
     with open(os.fspath(path), 'w', encoding='utf-8') as stream:
         json.dump({**result.to_json_dict(), 'provenance': provenance()}, stream, indent=2,
                   ensure_ascii=False)
@@ -143,19 +129,7 @@ def write_json(result, path) -> None:
 
 
 def write_markdown(result, path, title: str = '') -> None:
-    """
-    Write the result as Markdown tables.
-
-    Parameters
-    ----------
-    result : EvaluationResult
-        Evaluation to write.
-    path : str or os.PathLike
-        Output file.
-    title : str, optional
-        Heading placed above the tables.
-
-    """
+    """Write the result as Markdown tables to ``path``, under the heading ``title`` if any."""
     lines = []
     if title:
         lines += [f'## {title}', '']
