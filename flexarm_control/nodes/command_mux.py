@@ -34,7 +34,7 @@ from flexarm_control.ros_interface.node_main import run_node
 from flexarm_control.ros_interface.parameters import declare_checked, ParameterError
 from flexarm_control.ros_interface.publishing import GuardedPublisher
 from flexarm_control.ros_interface.wire_format import (
-    decode_joint_command, encode_float64_multi_array, WireFormatError)
+    decode_joint_command, decode_or_refuse, encode_float64_multi_array)
 from flexarm_control.timing import stamp_to_ns
 from flexarm_msgs.msg import JointCommand
 from std_msgs.msg import Float64MultiArray
@@ -92,10 +92,8 @@ class CommandMuxNode(Node):
                                f'timeout {self.timeout * 1e3:.1f} ms')
 
     def _on_command(self, data):
-        try:
-            msg = decode_joint_command(data)
-        except WireFormatError as exc:
-            self._refuse(f'malformed command: {exc}')
+        msg = decode_or_refuse(decode_joint_command, data, self._refuse, 'command')
+        if msg is None:
             return
         j = self._index.get(msg.joint_name)
         if j is None or not math.isfinite(msg.effort):

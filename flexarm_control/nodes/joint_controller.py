@@ -52,7 +52,7 @@ from flexarm_control.ros_interface.parameters import (
 from flexarm_control.ros_interface.publishing import GuardedPublisher
 from flexarm_control.ros_interface.torque_sources import (
     PAIRINGS, TORQUE_SOURCES, TorqueSource, WRENCH_AXES)
-from flexarm_control.ros_interface.wire_format import JointStateDecoder, WireFormatError
+from flexarm_control.ros_interface.wire_format import decode_or_refuse, JointStateDecoder
 from flexarm_control.timing import stamp_to_ns, stamp_to_seconds
 from flexarm_control.trajectories.goal import GOAL_STARTS, GoalFollower, repeated_names
 from flexarm_control.user_errors import describe_os_error
@@ -370,12 +370,9 @@ class JointControllerNode(LifecycleNode):
     def _on_joint_state_bytes(self, data):
         if not self.active:
             return
-        try:
-            msg = self._js_decoder.decode(data)
-        except WireFormatError as exc:
-            self._reject(f'malformed JointState: {exc}')
-            return
-        self._on_joint_state(msg)
+        msg = decode_or_refuse(self._js_decoder.decode, data, self._reject, 'JointState')
+        if msg is not None:
+            self._on_joint_state(msg)
 
     def _joint_index(self, names):
         """Return this joint's index in ``names``, None if absent, -1 if named twice."""

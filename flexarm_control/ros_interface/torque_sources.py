@@ -23,7 +23,7 @@ import math
 import struct
 
 from flexarm_control.ros_interface.wire_format import (
-    decode_float64, decode_named_values, WireFormatError)
+    decode_float64, decode_named_values, decode_or_refuse, WireFormatError)
 from flexarm_control.timing import stamp_to_ns
 
 TORQUE_SOURCES = ('coupling_torque', 'joint_state_effort', 'wrench', 'float64')
@@ -146,10 +146,8 @@ class TorqueSource:
             self._on_ready(waiting)
 
     def _on_coupling(self, data):
-        try:
-            msg = decode_named_values(data)
-        except WireFormatError as exc:
-            self._on_reject(f'malformed torque message: {exc}')
+        msg = decode_or_refuse(decode_named_values, data, self._on_reject, 'torque message')
+        if msg is None:
             return
         if self.joint_name not in msg.names or len(msg.values) != len(msg.names):
             self._on_reject(f'torque message without {self.joint_name} or with ragged '
@@ -162,17 +160,13 @@ class TorqueSource:
         self._store(stamp_to_ns(msg.sec, msg.nanosec), value)
 
     def _on_wrench(self, data):
-        try:
-            sec, nanosec, value = _decode_wrench(data, self.axis)
-        except WireFormatError as exc:
-            self._on_reject(f'malformed wrench: {exc}')
-            return
-        self._store(stamp_to_ns(sec, nanosec), value * self.factor)
+        wrench = decode_or_refuse(lambda d: _decode_wrench(d, self.axis), data,
+                                  self._on_reject, 'wrench')
+        if wrench is not None:
+            sec, nanosec, value = wrench
+            self._store(stamp_to_ns(sec, nanosec), value * self.factor)
 
     def _on_float64(self, data):
-        try:
-            value = decode_float64(data)
-        except WireFormatError as exc:
-            self._on_reject(f'malformed torque value: {exc}')
-            return
-        self._store(0, value * self.factor)
+        value = decode_or_refuse(decode_float64, data, self._on_reject, 'torque value')
+        if value is not None:
+            self._store(0, value * self.factor)

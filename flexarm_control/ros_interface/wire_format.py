@@ -30,6 +30,20 @@ class WireFormatError(ValueError):
     """Bytes that are not a well-formed message of the expected type."""
 
 
+def decode_or_refuse(decode, data, refuse, what):
+    """
+    Return ``decode(data)``, or None after calling ``refuse(why)`` if the bytes are malformed.
+
+    A node's receive callback counts and logs a malformed message instead of raising;
+    ``why`` reads ``malformed <what>: <what is wrong>``.
+    """
+    try:
+        return decode(data)
+    except WireFormatError as exc:
+        refuse(f'malformed {what}: {exc}')
+        return None
+
+
 class JointStateSample(NamedTuple):
     """A decoded sensor_msgs/JointState: stamp, names and the three arrays."""
 

@@ -54,8 +54,8 @@ from flexarm_control.ros_interface.parameters import (
     DataclassParameters, declare_checked, ParameterError, per_item, refuse_unknown)
 from flexarm_control.ros_interface.publishing import GuardedPublisher
 from flexarm_control.ros_interface.wire_format import (
-    decode_float64, decode_float64_multi_array, decode_joint_command, encode_clock,
-    encode_named_values, JointStateEncoder, WireFormatError)
+    decode_float64, decode_float64_multi_array, decode_joint_command, decode_or_refuse,
+    encode_clock, encode_named_values, JointStateEncoder)
 from flexarm_control.timing import sample_stamp, sample_time_ns, stamp_to_ns
 from flexarm_control.user_errors import describe_os_error
 from flexarm_msgs.msg import CouplingTorque, JointCommand
@@ -446,10 +446,8 @@ class PlantSimulatorNode(Node):
 
     def _on_unstamped(self, data, decode, joints):
         """Take an unstamped command as the answer to the newest sample (latest-only)."""
-        try:
-            values = decode(data)
-        except WireFormatError as exc:
-            self._refuse_command(f'a malformed command ({exc})')
+        values = decode_or_refuse(decode, data, self._refuse_command, 'command')
+        if values is None:
             return
         values = values if isinstance(values, tuple) else (values,)
         if len(values) != len(joints) or not all(math.isfinite(v) for v in values):
@@ -467,10 +465,8 @@ class PlantSimulatorNode(Node):
 
     def _on_command(self, data):
         now = time.monotonic_ns()
-        try:
-            msg = decode_joint_command(data)
-        except WireFormatError as exc:
-            self._refuse_command(f'a malformed command ({exc})')
+        msg = decode_or_refuse(decode_joint_command, data, self._refuse_command, 'command')
+        if msg is None:
             return
         i = self._index.get(msg.joint_name)
         stamp_ns = stamp_to_ns(msg.measurement_sec, msg.measurement_nanosec)
