@@ -7,9 +7,7 @@ diagnostics levels.
 
 import math
 import os
-import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -18,6 +16,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
+from captured_process import CapturedProcess
 from conftest import unique_domain_id
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.diagnostics import ERROR, OK, WARN
@@ -44,7 +43,7 @@ def test_every_command_path_gives_the_plain_loop_samples(tmp_path, path):
 
 
 # -- one controller process and a test node around it ------------------------------------------
-class ControllerProcess:
+class ControllerProcess(CapturedProcess):
     """A joint_controller process, with a test node publishing to it and listening."""
 
     def __init__(self, domain, params, name='ctrl',
@@ -53,21 +52,12 @@ class ControllerProcess:
         settings = [a for k, v in params.items() for a in ('-p', f'{k}:={v}')]
         cmd = [sys.executable, '-m', module, '--ros-args',
                '-r', f'__node:={name}'] + settings
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, env={**os.environ,
-                                                     'ROS_DOMAIN_ID': str(domain)})
-        self.lines = []
-        self._reader = threading.Thread(target=self._pump, daemon=True)
-        self._reader.start()
+        super().__init__(cmd, {**os.environ, 'ROS_DOMAIN_ID': str(domain)})
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node('tester', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-
-    def _pump(self):
-        for line in self.proc.stdout:
-            self.lines.append(line)
 
     def spin(self, predicate, timeout=30.0):
         # A generous bound that only a hung process reaches: the condition is what is
@@ -87,13 +77,7 @@ class ControllerProcess:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
-        if self.proc.poll() is None:
-            self.proc.send_signal(2)
-            try:
-                self.proc.wait(30)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-        self._reader.join(timeout=5)
+        self.stop(30)
 
 
 @pytest.fixture

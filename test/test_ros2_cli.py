@@ -13,13 +13,13 @@ import os
 import shutil
 import signal
 import subprocess
-import threading
 import time
 
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
+from captured_process import CapturedProcess
 from conftest import unique_domain_id
 
 pytestmark = pytest.mark.skipif(
@@ -41,35 +41,16 @@ EXECUTABLES = {  # ros2 run flexarm_control <executable> [args]: a line saying i
 }
 
 
-class Background:
+class Background(CapturedProcess):
     """A CLI command in its own process group (``ros2 run`` does not forward SIGINT)."""
 
     def __init__(self, args, env):
-        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, env=env, start_new_session=True)
-        self.lines = []
-        self._thread = threading.Thread(target=self._pump, daemon=True)
-        self._thread.start()
-
-    def _pump(self):
-        for line in self.proc.stdout:
-            self.lines.append(line)
+        super().__init__(args, env, own_group=True)
 
     def wait_for(self, text):
         while not any(text in line for line in self.lines):
             assert self.proc.poll() is None, ''.join(self.lines)
             time.sleep(0.05)
-
-    def stop(self):
-        if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGINT)
-            try:
-                self.proc.wait(60)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
-        self._thread.join(timeout=5)
-        return self.proc.returncode
 
 
 @pytest.fixture

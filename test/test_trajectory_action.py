@@ -13,10 +13,8 @@ Needs control_msgs (``bash ../shared/ros2-tools/install.sh``); skipped without i
 """
 
 import os
-import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -25,6 +23,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 import yaml
 
+from captured_process import CapturedProcess
 from flexarm_control.experiments.domains import reserved_domain_id
 from flexarm_control.experiments.runner import config_path
 from flexarm_control.nodes.trajectory_action import CONTROL_MSGS_MISSING
@@ -84,32 +83,6 @@ def rest_to_rest(start, target, duration, points=21):
     return msg
 
 
-class Proc:
-    """A node process with its output kept."""
-
-    def __init__(self, cmd, env):
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, env=env)
-        self.lines = []
-        self._reader = threading.Thread(target=self._pump, daemon=True)
-        self._reader.start()
-
-    def _pump(self):
-        for line in self.proc.stdout:
-            self.lines.append(line)
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(60)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._reader.join(timeout=5)
-        return self.proc.returncode
-
-
 class Arm:
     """The simulated arm, its controllers, trajectory_action, a recorder and a client."""
 
@@ -124,23 +97,23 @@ class Arm:
         self.stopped = set()
         py = [sys.executable, '-m']
         self.procs = {
-            'recorder': Proc(py + [
+            'recorder': CapturedProcess(py + [
                 'flexarm_control.nodes.bag_recorder', '--ros-args',
                 '-p', f'bag_path:={self.bag}',
                 '-p', 'topics:=[/joint_states,/reference_trajectory,'
                       '/arm_controller/controller_state]',
                 '-p', 'types:=[sensor_msgs/msg/JointState,trajectory_msgs/msg/JointTrajectory,'
                       'control_msgs/msg/JointTrajectoryControllerState]'], env),
-            'controllers': Proc(py + ['flexarm_control.nodes.node_container'] + [
+            'controllers': CapturedProcess(py + ['flexarm_control.nodes.node_container'] + [
                 f'{j}_controller=joint_controller' for j in JOINTS] + [
                 '--ros-args', '--params-file', config_path(f'arm6_{law}_10ms.yaml'),
                 '--params-file', overrides], env),
-            'action': Proc(py + [
+            'action': CapturedProcess(py + [
                 'flexarm_control.nodes.trajectory_action', '--ros-args',
                 '-r', '__node:=arm_controller', '-p', 'use_sim_time:=true',
                 '-p', f'joints:=[{",".join(JOINTS)}]', '-p', 'qos_profile:=lockstep',
                 '-p', 'constraints.goal_time:=1.0'], env),
-            'simulator': Proc(py + [
+            'simulator': CapturedProcess(py + [
                 'flexarm_plants.nodes.plant_simulator', '--ros-args',
                 '--params-file', config_path('arm6_plant.yaml'),
                 '-p', f'sample_time:={SAMPLE_TIME}', '-p', 'mode:=lockstep',
