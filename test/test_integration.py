@@ -302,18 +302,29 @@ def test_simulator_diagnostics_report_each_drive_and_rejected_commands(controlle
                     and 'rejected' in latest['sim: simulation'].message)
 
 
-def test_refused_measurements_never_become_a_command(controller):
-    # Only refused measurements (NaN), then silence: nothing was ever commanded, so the
-    # watchdog has nothing to retract; the node neither commands nor dies.
+def _realtime_arm(controller, measurement_timeout):
+    """
+    Start a real-time controller of joint ``arm`` holding still, wired to the test node.
+
+    Returns the controller, the list its commands arrive in and a JointState publisher it
+    is subscribed to.
+    """
     from flexarm_msgs.msg import JointCommand
     from sensor_msgs.msg import JointState
     c = controller({'joint_name': 'arm', 'hold_without_reference': 'true',
-                    'qos_profile': 'realtime', 'measurement_timeout': 0.1})
+                    'qos_profile': 'realtime', 'measurement_timeout': measurement_timeout})
     commands = []
     c.node.create_subscription(JointCommand, 'joint_commands', commands.append,
                                qos.REALTIME_FAN_IN)
     js = c.node.create_publisher(JointState, 'joint_states', qos.REALTIME_DATA)
     assert c.spin(lambda: js.get_subscription_count() > 0)
+    return c, commands, js
+
+
+def test_refused_measurements_never_become_a_command(controller):
+    # Only refused measurements (NaN), then silence: nothing was ever commanded, so the
+    # watchdog has nothing to retract; the node neither commands nor dies.
+    c, commands, js = _realtime_arm(controller, measurement_timeout=0.1)
     js.publish(_joint_state(7, math.nan))
     assert c.spin(lambda: any('rejected' in line for line in c.lines))
     c.settle(0.5)
@@ -321,15 +332,7 @@ def test_refused_measurements_never_become_a_command(controller):
 
 
 def test_measurement_timeout_sends_zero_once_and_the_law_restarts(controller):
-    from flexarm_msgs.msg import JointCommand
-    from sensor_msgs.msg import JointState
-    c = controller({'joint_name': 'arm', 'hold_without_reference': 'true',
-                    'qos_profile': 'realtime', 'measurement_timeout': 0.2})
-    commands = []
-    c.node.create_subscription(JointCommand, 'joint_commands', commands.append,
-                               qos.REALTIME_FAN_IN)
-    js = c.node.create_publisher(JointState, 'joint_states', qos.REALTIME_DATA)
-    assert c.spin(lambda: js.get_subscription_count() > 0)
+    c, commands, js = _realtime_arm(controller, measurement_timeout=0.2)
     js.publish(_joint_state(0, 0.0))
     assert c.spin(lambda: len(commands) == 1)
     js.publish(_joint_state(1, -0.5))  # an error: a non-zero command
