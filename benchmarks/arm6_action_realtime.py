@@ -69,19 +69,16 @@ def run(sample_time, seconds, law):
     import rclpy
     from rclpy.action import ActionClient
     from rclpy.executors import SingleThreadedExecutor
-    import yaml
     from control_msgs.action import FollowJointTrajectory
     from flexarm_control.experiments.domains import reserved_domain_id
-    from flexarm_control.experiments.runner import config_path
+    from flexarm_control.experiments.runner import config_path, write_every_node_params
     from flexarm_control.trajectories.arm6 import NOMINAL_POSE
     folder = tempfile.mkdtemp(prefix='arm6-action-rt-')
     with reserved_domain_id() as domain:
         env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
-        overrides = os.path.join(folder, 'overrides.yaml')
-        with open(overrides, 'w') as f:
-            yaml.safe_dump({'/**': {'ros__parameters': {
-                'use_sim_time': True, 'qos_profile': 'realtime',
-                'hold_without_reference': True}}}, f)
+        overrides = write_every_node_params(
+            os.path.join(folder, 'overrides.yaml'),
+            {'use_sim_time': True, 'qos_profile': 'realtime', 'hold_without_reference': True})
         py = [sys.executable, '-m']
         procs = {
             'controllers': _start(py + ['flexarm_control.nodes.node_container'] + [

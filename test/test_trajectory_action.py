@@ -21,11 +21,10 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-import yaml
 
 from captured_process import CapturedProcess
 from flexarm_control.experiments.domains import reserved_domain_id
-from flexarm_control.experiments.runner import config_path
+from flexarm_control.experiments.runner import config_path, write_every_node_params
 from flexarm_control.nodes.trajectory_action import CONTROL_MSGS_MISSING
 from flexarm_control.trajectories.arm6 import NOMINAL_POSE
 
@@ -88,11 +87,9 @@ class Arm:
 
     def __init__(self, domain, folder, law='pid'):
         env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
-        overrides = os.path.join(folder, 'overrides.yaml')
-        with open(overrides, 'w') as f:
-            yaml.safe_dump({'/**': {'ros__parameters': {
-                'use_sim_time': True, 'qos_profile': 'lockstep',
-                'hold_without_reference': True}}}, f)
+        overrides = write_every_node_params(
+            os.path.join(folder, 'overrides.yaml'),
+            {'use_sim_time': True, 'qos_profile': 'lockstep', 'hold_without_reference': True})
         self.bag = os.path.join(folder, 'bag')
         self.stopped = set()
         py = [sys.executable, '-m']

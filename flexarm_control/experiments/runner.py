@@ -129,6 +129,13 @@ def node_sections(doc):
     return out
 
 
+def write_every_node_params(path, parameters):
+    """Write a ROS parameter file giving every node (``/**``) ``parameters``; return ``path``."""
+    with open(path, 'w') as f:
+        yaml.safe_dump({'/**': {'ros__parameters': dict(parameters)}}, f)
+    return path
+
+
 def _section(path, node):
     with open(path) as f:
         doc = node_sections(yaml.safe_load(f))
