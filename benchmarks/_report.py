@@ -1,17 +1,36 @@
 """
-The benchmarks' common tail: a Markdown table on stdout and the results as a JSON file.
+The benchmarks' common parts: a peer process, a Markdown table and the results as JSON.
 
 Every benchmark prints its figures as a Markdown table (pasted into docs/performance.md as
 is) and, with ``--json FILE``, writes the same figures for later comparison. The keys of
-each benchmark's JSON are its own; this module only writes them.
+each benchmark's JSON are its own; this module only writes them. A benchmark that measures
+against a second process of its own (an echo, a relay) runs this same script as that peer.
 """
 
+import argparse
 import json
+import sys
 
 
 def add_json_option(parser):
     """Add the ``--json FILE`` option every benchmark takes."""
     parser.add_argument('--json', help='write the results to this file')
+
+
+def parse_args_or_run_peer(parser, flag, peer_main):
+    """
+    Return the parsed command line, or run the benchmark's peer and exit.
+
+    The benchmark starts its peer process as this same script with ``flag`` (hidden from
+    ``--help``); given it, ``peer_main()`` runs instead of the benchmark, then the script
+    exits with status 0.
+    """
+    parser.add_argument(flag, action='store_true', help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if getattr(args, flag.lstrip('-').replace('-', '_')):
+        peer_main()
+        sys.exit(0)
+    return args
 
 
 def print_table(header, rows):

@@ -25,6 +25,8 @@ import tempfile
 import threading
 import time
 
+from _report import add_json_option, write_json
+
 JOINTS = [f'joint{i}' for i in range(1, 7)]
 STEP = [0.4, -0.3, 0.4, 0.3, -0.3, 0.5]
 
@@ -169,13 +171,11 @@ def main(argv=None):
     parser.add_argument('--sample-time', type=float, default=0.01)
     parser.add_argument('--seconds', type=float, default=30.0)
     parser.add_argument('--law', default='pid', choices=['pid', 'tarokh', 'dic', 'ddic'])
-    parser.add_argument('--json')
+    add_json_option(parser)
     args = parser.parse_args(argv)
     out = run(args.sample_time, args.seconds, args.law)
     print(json.dumps(out, indent=1))
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump(out, f, indent=1)
+    write_json(args.json, out, announce=False)
     return 0
 
 

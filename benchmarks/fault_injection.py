@@ -38,6 +38,7 @@ import tempfile
 import threading
 import time
 
+from _report import parse_args_or_run_peer
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -491,11 +492,7 @@ def main():
     parser.add_argument('--quick', action='store_true')
     parser.add_argument('--only', nargs='+', choices=list(SCENARIOS))
     parser.add_argument('--json')
-    parser.add_argument('--slow-subscriber', action='store_true', help=argparse.SUPPRESS)
-    args = parser.parse_args()
-    if args.slow_subscriber:
-        slow_subscriber_main()
-        return 0
+    args = parse_args_or_run_peer(parser, '--slow-subscriber', slow_subscriber_main)
     results = {}
     for name in args.only or list(SCENARIOS):
         print(f'{name} ...', flush=True)

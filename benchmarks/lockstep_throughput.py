@@ -26,7 +26,7 @@ import sys
 import tempfile
 import time
 
-from _report import add_json_option, print_table, write_json
+from _report import add_json_option, parse_args_or_run_peer, print_table, write_json
 import numpy as np
 
 LAYOUTS = ('shared', 'controllers', 'isolated')
@@ -109,11 +109,7 @@ def main():
     parser.add_argument('--round-trips', type=int, default=3000)
     parser.add_argument('--layouts', nargs='+', default=list(LAYOUTS), choices=LAYOUTS)
     add_json_option(parser)
-    parser.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
-    args = parser.parse_args()
-    if args.echo:
-        echo_main()
-        return 0
+    args = parse_args_or_run_peer(parser, '--echo', echo_main)
     from flexarm_control.experiments.domains import hold_domain_id
     domain = hold_domain_id()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))

@@ -21,7 +21,7 @@ import subprocess
 import sys
 import time
 
-from _report import add_json_option, print_table, write_json
+from _report import add_json_option, parse_args_or_run_peer, print_table, write_json
 import numpy as np
 
 JOINTS = ('joint1', 'joint2')
@@ -108,11 +108,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--round-trips', type=int, default=3000)
     add_json_option(parser)
-    parser.add_argument('--relay', action='store_true', help=argparse.SUPPRESS)
-    args = parser.parse_args()
-    if args.relay:
-        relay_main()
-        return 0
+    args = parse_args_or_run_peer(parser, '--relay', relay_main)
     from flexarm_control.experiments.domains import hold_domain_id
     env = dict(os.environ, ROS_DOMAIN_ID=str(hold_domain_id()))
     results = {}
