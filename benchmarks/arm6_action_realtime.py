@@ -25,6 +25,8 @@ import tempfile
 import threading
 import time
 
+from _report import add_json_option, write_json
+
 JOINTS = [f'joint{i}' for i in range(1, 7)]
 STEP = [0.4, -0.3, 0.4, 0.3, -0.3, 0.5]
 
@@ -69,19 +71,16 @@ def run(sample_time, seconds, law):
     import rclpy
     from rclpy.action import ActionClient
     from rclpy.executors import SingleThreadedExecutor
-    import yaml
     from control_msgs.action import FollowJointTrajectory
     from flexarm_control.experiments.domains import reserved_domain_id
-    from flexarm_control.experiments.runner import config_path
+    from flexarm_control.experiments.runner import config_path, write_every_node_params
     from flexarm_control.trajectories.arm6 import NOMINAL_POSE
     folder = tempfile.mkdtemp(prefix='arm6-action-rt-')
     with reserved_domain_id() as domain:
         env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
-        overrides = os.path.join(folder, 'overrides.yaml')
-        with open(overrides, 'w') as f:
-            yaml.safe_dump({'/**': {'ros__parameters': {
-                'use_sim_time': True, 'qos_profile': 'realtime',
-                'hold_without_reference': True}}}, f)
+        overrides = write_every_node_params(
+            os.path.join(folder, 'overrides.yaml'),
+            {'use_sim_time': True, 'qos_profile': 'realtime', 'hold_without_reference': True})
         py = [sys.executable, '-m']
         procs = {
             'controllers': _start(py + ['flexarm_control.nodes.node_container'] + [
@@ -172,13 +171,11 @@ def main(argv=None):
     parser.add_argument('--sample-time', type=float, default=0.01)
     parser.add_argument('--seconds', type=float, default=30.0)
     parser.add_argument('--law', default='pid', choices=['pid', 'tarokh', 'dic', 'ddic'])
-    parser.add_argument('--json')
+    add_json_option(parser)
     args = parser.parse_args(argv)
     out = run(args.sample_time, args.seconds, args.law)
     print(json.dumps(out, indent=1))
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump(out, f, indent=1)
+    write_json(args.json, out, announce=False)
     return 0
 
 

@@ -7,9 +7,7 @@ diagnostics levels.
 
 import math
 import os
-import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -18,6 +16,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
+from captured_process import CapturedProcess
 from conftest import unique_domain_id
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.diagnostics import ERROR, OK, WARN
@@ -44,7 +43,7 @@ def test_every_command_path_gives_the_plain_loop_samples(tmp_path, path):
 
 
 # -- one controller process and a test node around it ------------------------------------------
-class ControllerProcess:
+class ControllerProcess(CapturedProcess):
     """A joint_controller process, with a test node publishing to it and listening."""
 
     def __init__(self, domain, params, name='ctrl',
@@ -53,21 +52,12 @@ class ControllerProcess:
         settings = [a for k, v in params.items() for a in ('-p', f'{k}:={v}')]
         cmd = [sys.executable, '-m', module, '--ros-args',
                '-r', f'__node:={name}'] + settings
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, env={**os.environ,
-                                                     'ROS_DOMAIN_ID': str(domain)})
-        self.lines = []
-        self._reader = threading.Thread(target=self._pump, daemon=True)
-        self._reader.start()
+        super().__init__(cmd, {**os.environ, 'ROS_DOMAIN_ID': str(domain)})
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node('tester', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-
-    def _pump(self):
-        for line in self.proc.stdout:
-            self.lines.append(line)
 
     def spin(self, predicate, timeout=30.0):
         # A generous bound that only a hung process reaches: the condition is what is
@@ -87,13 +77,7 @@ class ControllerProcess:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
-        if self.proc.poll() is None:
-            self.proc.send_signal(2)
-            try:
-                self.proc.wait(30)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-        self._reader.join(timeout=5)
+        self.stop(30)
 
 
 @pytest.fixture
@@ -318,18 +302,29 @@ def test_simulator_diagnostics_report_each_drive_and_rejected_commands(controlle
                     and 'rejected' in latest['sim: simulation'].message)
 
 
-def test_refused_measurements_never_become_a_command(controller):
-    # Only refused measurements (NaN), then silence: nothing was ever commanded, so the
-    # watchdog has nothing to retract; the node neither commands nor dies.
+def _realtime_arm(controller, measurement_timeout):
+    """
+    Start a real-time controller of joint ``arm`` holding still, wired to the test node.
+
+    Returns the controller, the list its commands arrive in and a JointState publisher it
+    is subscribed to.
+    """
     from flexarm_msgs.msg import JointCommand
     from sensor_msgs.msg import JointState
     c = controller({'joint_name': 'arm', 'hold_without_reference': 'true',
-                    'qos_profile': 'realtime', 'measurement_timeout': 0.1})
+                    'qos_profile': 'realtime', 'measurement_timeout': measurement_timeout})
     commands = []
     c.node.create_subscription(JointCommand, 'joint_commands', commands.append,
                                qos.REALTIME_FAN_IN)
     js = c.node.create_publisher(JointState, 'joint_states', qos.REALTIME_DATA)
     assert c.spin(lambda: js.get_subscription_count() > 0)
+    return c, commands, js
+
+
+def test_refused_measurements_never_become_a_command(controller):
+    # Only refused measurements (NaN), then silence: nothing was ever commanded, so the
+    # watchdog has nothing to retract; the node neither commands nor dies.
+    c, commands, js = _realtime_arm(controller, measurement_timeout=0.1)
     js.publish(_joint_state(7, math.nan))
     assert c.spin(lambda: any('rejected' in line for line in c.lines))
     c.settle(0.5)
@@ -337,15 +332,7 @@ def test_refused_measurements_never_become_a_command(controller):
 
 
 def test_measurement_timeout_sends_zero_once_and_the_law_restarts(controller):
-    from flexarm_msgs.msg import JointCommand
-    from sensor_msgs.msg import JointState
-    c = controller({'joint_name': 'arm', 'hold_without_reference': 'true',
-                    'qos_profile': 'realtime', 'measurement_timeout': 0.2})
-    commands = []
-    c.node.create_subscription(JointCommand, 'joint_commands', commands.append,
-                               qos.REALTIME_FAN_IN)
-    js = c.node.create_publisher(JointState, 'joint_states', qos.REALTIME_DATA)
-    assert c.spin(lambda: js.get_subscription_count() > 0)
+    c, commands, js = _realtime_arm(controller, measurement_timeout=0.2)
     js.publish(_joint_state(0, 0.0))
     assert c.spin(lambda: len(commands) == 1)
     js.publish(_joint_state(1, -0.5))  # an error: a non-zero command

@@ -30,6 +30,7 @@ from typing import Optional
 
 import numpy as np
 
+from flexarm_control.evaluation.closing import ClosedOnExit
 from flexarm_control.evaluation.errors import BagError
 from flexarm_control.evaluation.message_types import store_name, TypeResolver, user_types
 from flexarm_control.evaluation.progress import ProgressBar
@@ -77,7 +78,7 @@ class TopicInfo:
     offered_qos_profiles: tuple = ()
 
 
-class BagSource:
+class BagSource(ClosedOnExit):
     """
     An open rosbag2: its topics, raw messages and message types.
 
@@ -226,14 +227,21 @@ class BagSource:
                            f'{present or "none"}')
         return info
 
-    def _check_readable(self, name):
+    def readable_topic(self, name, remedy='cannot evaluate it'):
+        """
+        Return the :class:`TopicInfo` of ``name`` if its messages can be read.
+
+        Readable: recorded with one type, serialized as CDR. Otherwise a :class:`BagError`
+        says why and ends in ``remedy`` (what the caller does about it, e.g. ``'exclude
+        it'``); a missing topic is one that lists the topics present.
+        """
         info = self.topic(name)
         if len(info.msgtypes) > 1:
             raise BagError(f'topic {name} was recorded with several types '
-                           f'({", ".join(info.msgtypes)}); cannot evaluate it')
+                           f'({", ".join(info.msgtypes)}); {remedy}')
         if info.serialization_format != 'cdr':
-            raise BagError(f'topic {name} is serialized as {info.serialization_format!r}; '
-                           'only CDR is supported')
+            raise BagError(f'topic {name} is serialized as {info.serialization_format!r} '
+                           f'(only CDR is supported); {remedy}')
         return info
 
     def blocks(self, names, progress=None):
@@ -262,7 +270,7 @@ class BagSource:
 
         """
         names = list(dict.fromkeys(names))
-        infos = {name: self._check_readable(name) for name in names}
+        infos = {name: self.readable_topic(name) for name in names}
         progress = progress or ProgressBar(0, enabled=False)
         try:
             for storage_file in self._storages:
@@ -293,7 +301,7 @@ class BagSource:
         RawMessages
 
         """
-        info = self._check_readable(name)
+        info = self.readable_topic(name)
         return join_blocks(name, info.msgtype,
                            [block for _, block in self.blocks([name], progress)])
 
@@ -422,15 +430,6 @@ class BagSource:
         if self._tmpdir is not None:
             self._tmpdir.cleanup()
             self._tmpdir = None
-
-    def __enter__(self):
-        """Return the open bag."""
-        return self
-
-    def __exit__(self, *exc_info):
-        """Close the bag."""
-        self.close()
-        return False
 
 
 def _rows(rows):

@@ -17,6 +17,7 @@ import os
 import numpy as np
 
 from flexarm_control.evaluation.bag_source import open_bag
+from flexarm_control.evaluation.closing import ClosedOnExit
 from flexarm_control.evaluation.errors import BagError, one_line
 
 __all__ = ['Playback', 'PlayedTopic', 'RecordedQos', 'open_playback', 'parse_remaps',
@@ -134,7 +135,7 @@ def due_seconds(log_time_ns, first_ns, rate):
     return (int(log_time_ns) - int(first_ns)) * 1e-9 / rate
 
 
-class Playback:
+class Playback(ClosedOnExit):
     """
     An open bag, ready to be played (use as a context manager).
 
@@ -188,15 +189,6 @@ class Playback:
         """Close the bag."""
         self.source.close()
 
-    def __enter__(self):
-        """Return the playback."""
-        return self
-
-    def __exit__(self, *exc_info):
-        """Close the bag."""
-        self.close()
-        return False
-
 
 def open_playback(bag_path, topics=None, exclude=(), remaps=None, start_offset=0.0,
                   latched=('/reference_trajectory',), msg_path=None):
@@ -247,13 +239,7 @@ def open_playback(bag_path, topics=None, exclude=(), remaps=None, start_offset=0
             raise BagError(f'bag {os.fspath(bag_path)!r}: no topic left to play')
         played = []
         for name in names:
-            info = source.topic(name)
-            if len(info.msgtypes) > 1:
-                raise BagError(f'topic {name} was recorded with several types '
-                               f'({", ".join(info.msgtypes)}); exclude it')
-            if info.serialization_format != 'cdr':
-                raise BagError(f'topic {name} is serialized as '
-                               f'{info.serialization_format!r}; only CDR can be played')
+            info = source.readable_topic(name, remedy='exclude it')
             played.append(PlayedTopic(name, (remaps or {}).get(name, name), info.msgtype,
                                       info.count if info.count is not None else -1,
                                       recorded_qos(info.offered_qos_profiles,
