@@ -156,3 +156,24 @@ def test_flexarm_study_cli_refuses_a_bad_cluster_in_one_line(tmp_path, capsys):
                      str(tmp_path / 'x')]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and '--cluster' in err[0]
+
+
+def test_the_bar_asks_the_scheduler_for_running_tasks_at_most_twice_a_second(capsys):
+    from flexarm_control.cluster.execution import ProgressBar
+    asked = []
+
+    def running():
+        asked.append(1)
+        return 2
+    bar = ProgressBar(50, True, 'runs')
+    for k in range(50):  # far faster than 2 per second
+        bar.update(f'run-{k}', running)
+    bar.close()
+    assert len(asked) == 2  # the first task's and the last one's
+    err = capsys.readouterr().err
+    assert '50/50' in err and 'running=2' in err
+    lines = []
+    quiet = ProgressBar(3, lines.append)  # log lines show no running count: never asked
+    for k in range(3):
+        quiet.update(f'run-{k}', running)
+    assert len(asked) == 2 and lines[-1].startswith('[3/3] run-2')

@@ -8,6 +8,7 @@ scheduler, so the results are those of a serial run. Nothing here knows what a t
 """
 
 from dataclasses import dataclass
+import math
 import sys
 import time
 import uuid
@@ -50,17 +51,28 @@ class ProgressBar:
         self._lines = progress if callable(progress) else None
         self._bar = None
         self._t0 = time.monotonic()
+        self._running, self._asked = 0, -math.inf
         if progress is True:
             from tqdm import tqdm
             self._bar = tqdm(total=total, desc=label, unit='run', file=sys.stderr,
                              dynamic_ncols=True)
 
     def update(self, name, running, failed=False):
-        """Count a finished task; ``running``: tasks being processed now."""
+        """
+        Count a finished task.
+
+        ``running``: the tasks being processed now, or a callable returning it (asked only
+        where a bar shows it, at most twice a second: each ask is a scheduler round trip).
+        """
         self.done += 1
         self.failed += bool(failed)
         if self._bar is not None:
-            self._bar.set_postfix(running=running, failed=self.failed, refresh=False)
+            now = time.monotonic()
+            if not callable(running):
+                self._running = running
+            elif now - self._asked >= 0.5 or self.done == self.total:
+                self._running, self._asked = running(), now
+            self._bar.set_postfix(running=self._running, failed=self.failed, refresh=False)
             self._bar.update(1)
         elif self._lines is not None:
             state = 'FAILED ' if failed else ''
@@ -131,10 +143,10 @@ def run_tasks(tasks, on_result, cluster='local', progress=True, raise_failures=T
                     result = future.result()
                 except Exception as exc:  # noqa: B902 - the task's own error, reported
                     failures.append(RunFailure(name, _one_line(exc)))
-                    bar.update(name, _running(client), failed=True)
+                    bar.update(name, lambda: _running(client), failed=True)
                     continue
                 future.release()
-                bar.update(name, _running(client))
+                bar.update(name, lambda: _running(client))
                 on_result(index, result)
     finally:
         bar.close()
