@@ -15,6 +15,9 @@ Measured in one run, on one machine (this machine's two cores):
   ``machine_efficiency`` = serial_s / (2 * two_processes_s) is what two cores of this
   machine give two CPU-bound processes (a VM's two vCPUs need not be two whole cores),
   ``dask_overhead`` = min(local_s, cluster_s) / two_processes_s what Dask adds to it;
+* ``efficiency_per_repeat``: serial_s / (2 * min(local_s, cluster_s)) of each repeat, its
+  runs minutes apart at most (the best times of different repeats may come from different
+  phases of the VM's drift), and ``efficiency_median``, their median;
 * ``identical``: every number of every run (positions, commands, metrics) equal to the
   serial run's, in both clusters;
 * ``kill_s`` / ``kill_identical``: ``local:2`` again with one worker SIGKILLed while it
@@ -32,6 +35,7 @@ import dataclasses
 import json
 import os
 import signal
+import statistics
 import sys
 import tempfile
 import time
@@ -203,12 +207,16 @@ def main(argv=None):
                   f'scheduler+2 workers {cluster_s:.2f} s, one worker killed '
                   f'{kill_s:.2f} s', flush=True)
     best = {k: min(v) for k, v in times.items()}
+    per_repeat = [s / (2.0 * min(a, b))
+                  for s, a, b in zip(times['serial'], times['local'], times['cluster'])]
     speedup = best['serial'] / min(best['local'], best['cluster'])
     figures = {'runs': len(experiments), 'repeats': args.repeats,
                'serial_s': best['serial'], 'local_s': best['local'],
                'cluster_s': best['cluster'], 'startup_s': max(local_startup, separate_startup),
                'speedup': speedup, 'efficiency': speedup / 2.0, 'identical': bool(identical),
                'kill_s': best['kill'], 'kill_identical': bool(kill_identical and killed_any),
+               'efficiency_per_repeat': per_repeat,
+               'efficiency_median': statistics.median(per_repeat),
                'two_processes_s': best['two_processes'],
                'machine_efficiency': best['serial'] / (2.0 * best['two_processes']),
                'dask_overhead': min(best['local'], best['cluster']) / best['two_processes'],
@@ -218,6 +226,8 @@ def main(argv=None):
     print(f'        speedup: {speedup:8.2f}  (efficiency {speedup / 2:.2f} on 2 workers; '
           f'two plain processes: {figures["machine_efficiency"]:.2f}; Dask '
           f'{figures["dask_overhead"]:.3f}x their time)')
+    print(f'  per repeat: efficiency {", ".join(f"{e:.2f}" for e in per_repeat)} '
+          f'(median {statistics.median(per_repeat):.2f})')
     print(f' identical: {identical}; with a worker killed: {figures["kill_identical"]}')
     if args.json:
         from flexarm_control.provenance import provenance
