@@ -134,11 +134,9 @@ def test_every_torque_source_reaches_the_law(controller, source):
         torque_pub is None or torque_pub.get_subscription_count() > 0))
     from flexarm_control.controllers import CONTROLLER_TYPES
     stiffness = CONTROLLER_TYPES['two_stage_gpi'][1]().stiffness
-    readings = [0.2, -0.4, 0.1]
     stamp = iter(range(1000))
-    for reading in readings:
-        # Every reading is scaled by torque_sign * torque_scale = -2 on its way to the law.
-        expected = 2.0 * reading / stiffness
+
+    def publish(reading):
         k = next(stamp)
         if source == 'coupling_torque':
             msg = CouplingTorque(joint_names=['arm'], torque=[reading])
@@ -151,11 +149,24 @@ def test_every_torque_source_reaches_the_law(controller, source):
             torque_pub.publish(msg)
         elif source == 'float64':
             torque_pub.publish(Float64(data=reading))
+        effort = reading if source == 'joint_state_effort' else None
+        js.publish(_joint_state(k, 0.0, effort))
+    # A writer matched is not yet its reader matched (a reader drops what comes from a
+    # writer it does not know yet): zero readings until the law answers, so every
+    # endpoint of the three topics has matched both ways.
+    for _ in range(100):
+        publish(0.0)
+        if c.spin(lambda: states, timeout=0.3):
+            break
+    c.settle(0.5)
+    states.clear()
+    for reading in [0.2, -0.4, 0.1]:
+        # Every reading is scaled by torque_sign * torque_scale = -2 on its way to the law.
+        expected = 2.0 * reading / stiffness
         # Stamped sources pair by stamp (exact); the unstamped one is the latest value,
         # which may reach the controller after a measurement or two: measure until the law
         # has used it.
-        effort = reading if source == 'joint_state_effort' else None
-        js.publish(_joint_state(k, 0.0, effort))
+        publish(reading)
         if source == 'float64':
             for _ in range(100):
                 if c.spin(lambda: states and _tip_estimates(states)[-1] == pytest.approx(
