@@ -72,23 +72,22 @@ def fingerprint(recording, evaluation):
     return np.concatenate(numbers)
 
 
-def run_serial(experiments):
-    from flexarm_control.experiments.runner import run_plain_loop
-    t0 = time.monotonic()
-    out = {e.name: fingerprint(r, evaluate(e, r))
-           for e, r in ((e, run_plain_loop(e)) for e in experiments)}
-    return time.monotonic() - t0, out
-
-
-def _run_half(experiments):
+def run_in_turn(experiments):
+    """Run the experiments one after the other here; return their fingerprints."""
     from flexarm_control.experiments.runner import run_plain_loop
     return {e.name: fingerprint(r, evaluate(e, r))
             for e, r in ((e, run_plain_loop(e)) for e in experiments)}
 
 
-def _warm_process():
+def run_serial(experiments):
+    t0 = time.monotonic()
+    out = run_in_turn(experiments)
+    return time.monotonic() - t0, out
+
+
+def _import_runner():
+    # Imports happen once per worker process: start-up, not sweep time.
     __import__('flexarm_control.experiments.runner')
-    return os.getpid()
 
 
 def start_two_processes():
@@ -98,14 +97,14 @@ def start_two_processes():
     pool = concurrent.futures.ProcessPoolExecutor(
         2, mp_context=multiprocessing.get_context('spawn'))
     # Two tasks at once, so that each process starts and imports.
-    futures = [pool.submit(_warm_process) for _ in range(2)]
-    [f.result() for f in futures]
+    for warming in [pool.submit(_import_runner) for _ in range(2)]:
+        warming.result()
     return pool
 
 
 def run_two_processes(pool, experiments):
     t0 = time.monotonic()
-    halves = [pool.submit(_run_half, experiments[i::2]) for i in range(2)]
+    halves = [pool.submit(run_in_turn, experiments[i::2]) for i in range(2)]
     out = {}
     for half in halves:
         out.update(half.result())
@@ -139,8 +138,7 @@ def _run_on(client, experiments, kill):
 
 
 def _warm(client):
-    # Imports happen once per worker process: start-up, not sweep time.
-    client.run(lambda: __import__('flexarm_control.experiments.runner'))
+    client.run(_import_runner)
 
 
 def start_local():

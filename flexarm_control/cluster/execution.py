@@ -61,16 +61,14 @@ class ProgressBar:
         """
         Count a finished task.
 
-        ``running``: the tasks being processed now, or a callable returning it (asked only
-        where a bar shows it, at most twice a second: each ask is a scheduler round trip).
+        ``running``: a callable returning the tasks being processed now, asked only where a
+        bar shows it and at most twice a second (each ask is a scheduler round trip).
         """
         self.done += 1
         self.failed += bool(failed)
         if self._bar is not None:
             now = time.monotonic()
-            if not callable(running):
-                self._running = running
-            elif now - self._asked >= 0.5 or self.done == self.total:
+            if now - self._asked >= 0.5 or self.done == self.total:
                 self._running, self._asked = running(), now
             self._bar.set_postfix(running=self._running, failed=self.failed, refresh=False)
             self._bar.update(1)

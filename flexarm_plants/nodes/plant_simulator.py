@@ -730,14 +730,13 @@ class PlantSimulatorNode(Node):
                         for pub in (self._js_pub, self._true_pub, self._coupling_pub)
                         if pub is not None)
             limit, why = self.ack_wait()
-            owed_to_recorder_only = self.mode == 'realtime' or not all(self.input.alive)
-            if not acked and owed_to_recorder_only and self._recorder_has_everything():
-                # The living controllers have answered every sample (lockstep) or want only
-                # the newest (real time): the recorder was owed the rest, and has it.
+            # The bounded wait is the one where the living controllers have answered every
+            # sample (lockstep) or want only the newest (real time): the recorder was owed
+            # the rest; once it has it, the run is delivered.
+            if not acked and limit == DEAD_PEER_ACK_WAIT_S and self._recorder_has_everything():
                 self.get_logger().info(
                     f'delivered: the recorder acknowledged every sample '
-                    f'{time.monotonic() - self._done_at:.2f} s after the end ({why}; not '
-                    f'waiting for the dead)')
+                    f'{time.monotonic() - self._done_at:.2f} s after the end ({why})')
                 self._finished = True
                 return True
             if not acked and time.monotonic() - self._done_at < limit:
