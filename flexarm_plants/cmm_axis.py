@@ -46,7 +46,6 @@ import math
 from typing import Tuple
 
 import numpy as np
-from scipy.linalg import expm
 
 from flexarm_plants.kernels import linear_zoh_step
 from flexarm_plants.plant_interface import (
@@ -393,6 +392,7 @@ def zoh_matrices(model, sample_time):
     aug[:n, :n] = model.A
     aug[:n, n] = model.B[:, 0]
     aug[:n, n + 1] = model.E
+    from scipy.linalg import expm  # 1 s to import: only where a model is discretised
     phi = expm(aug * float(sample_time))
     return phi[:n, :n], phi[:n, n].copy(), phi[:n, n + 1].copy()
 

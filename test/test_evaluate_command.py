@@ -11,7 +11,7 @@ import pytest
 
 from flexarm_control.cli import main
 from flexarm_control.evaluation import pipeline
-from flexarm_control.evaluation.progress import ProgressBar
+from flexarm_control.evaluation.progress import reading_bar
 
 REFERENCE = '/position_setpoints'
 MEASURED = '/joint_states'
@@ -205,18 +205,20 @@ def test_list_topics(bag, capsys):
 
 def test_progress_bar():
     stream = io.StringIO()
-    with ProgressBar(200, 'reading /x', stream=stream, enabled=True) as bar:
+    with reading_bar(200, 'reading /x', stream=stream, enabled=True) as bar:
         bar.update(100)
-        assert bar.render() == 'reading /x [' + '#' * 15 + '.' * 15 + ']  50%  100/200 msgs'
-    assert stream.getvalue().startswith('\rreading /x [') and stream.getvalue().endswith('\r')
+        assert bar.render().startswith('reading /x:  50%|') and '100/200' in bar.render()
+        assert 'msgs' in bar.render()
+    drawn = stream.getvalue()
+    assert drawn.startswith('\rreading /x:') and drawn.endswith('\r')  # erased when done
     quiet = io.StringIO()
-    bar = ProgressBar(10 ** 7, stream=quiet)  # not a terminal: never drawn
+    bar = reading_bar(10 ** 7, stream=quiet)  # not a terminal: never drawn
     bar.update(10 ** 6)
     bar.close()
-    assert quiet.getvalue() == '' and not bar.enabled
+    assert quiet.getvalue() == '' and not bar.enabled and bar.done == 10 ** 6
 
 
 def test_progress_flag_draws_on_stderr(bag, capsys):
     assert main(['evaluate', str(bag), '--reference', REFERENCE, '--measured', MEASURED,
                  '--progress']) == 0
-    assert f'\rreading {REFERENCE}, {MEASURED} [' in capsys.readouterr().err
+    assert f'\rreading {REFERENCE}, {MEASURED}:' in capsys.readouterr().err

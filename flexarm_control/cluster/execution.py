@@ -9,13 +9,14 @@ scheduler, so the results are those of a serial run. Nothing here knows what a t
 
 from dataclasses import dataclass
 import math
-import sys
 import time
 import uuid
 
+from flexarm_control.progress import ProgressBar
+
 from .engine import open_client
 
-__all__ = ['run_tasks', 'RunFailure', 'RunFailures', 'ProgressBar']
+__all__ = ['run_tasks', 'RunFailure', 'RunFailures', 'TaskProgress']
 
 
 @dataclass
@@ -38,12 +39,12 @@ class RunFailures(RuntimeError):
         super().__init__(f'{len(self.failures)} run(s) failed:\n{lines}')
 
 
-class ProgressBar:
+class TaskProgress:
     """
-    One bar over the tasks: done / running / failed, on the terminal (tqdm).
+    Progress over the tasks: one bar (done / running / failed) or one line per task.
 
-    ``progress`` is True (the bar), a callable (one line per finished task, for logs) or
-    None/False (silent).
+    ``progress`` is True (the bar, :class:`flexarm_control.progress.ProgressBar`), a
+    callable (one line per finished task, for logs) or None/False (silent).
     """
 
     def __init__(self, total, progress, label='runs'):
@@ -53,9 +54,7 @@ class ProgressBar:
         self._t0 = time.monotonic()
         self._running, self._asked = 0, -math.inf
         if progress is True:
-            from tqdm import tqdm
-            self._bar = tqdm(total=total, desc=label, unit='run', file=sys.stderr,
-                             dynamic_ncols=True)
+            self._bar = ProgressBar(total, label, unit='run', enabled=True, leave=True)
 
     def update(self, name, running, failed=False):
         """
@@ -70,7 +69,7 @@ class ProgressBar:
             now = time.monotonic()
             if now - self._asked >= 0.5 or self.done == self.total:
                 self._running, self._asked = running(), now
-            self._bar.set_postfix(running=self._running, failed=self.failed, refresh=False)
+            self._bar.set_postfix(running=self._running, failed=self.failed)
             self._bar.update(1)
         elif self._lines is not None:
             state = 'FAILED ' if failed else ''
@@ -127,7 +126,7 @@ def run_tasks(tasks, on_result, cluster='local', progress=True, raise_failures=T
     failures = []
     if not tasks:
         return failures
-    bar = ProgressBar(len(tasks), progress, label)
+    bar = TaskProgress(len(tasks), progress, label)
     try:
         with open_client(cluster) as client:
             futures = {}
@@ -135,12 +134,13 @@ def run_tasks(tasks, on_result, cluster='local', progress=True, raise_failures=T
                 future = client.submit(function, *args, key=f'{name}-{uuid.uuid4().hex[:8]}',
                                        pure=False)
                 futures[future] = (index, name)
-            for future in as_completed(futures):
+            # Results come with their futures, fetched in the client's event loop as tasks
+            # end (one blocking round trip per result cost 17 ms of client CPU a task here).
+            for future, result in as_completed(futures, with_results=True,
+                                               raise_errors=False):
                 index, name = futures.pop(future)
-                try:
-                    result = future.result()
-                except Exception as exc:  # noqa: B902 - the task's own error, reported
-                    failures.append(RunFailure(name, _one_line(exc)))
+                if future.status != 'finished':
+                    failures.append(RunFailure(name, _one_line(_task_error(result))))
                     bar.update(name, lambda: _running(client), failed=True)
                     continue
                 future.release()
@@ -151,6 +151,15 @@ def run_tasks(tasks, on_result, cluster='local', progress=True, raise_failures=T
     if failures and raise_failures:
         raise RunFailures(failures)
     return failures
+
+
+def _task_error(result):
+    """Return the exception of a task that did not finish (as_completed's error result)."""
+    if isinstance(result, BaseException):
+        return result  # e.g. cancelled
+    if isinstance(result, tuple) and len(result) == 3 and isinstance(result[1], BaseException):
+        return result[1]  # (type, exception, traceback)
+    return RuntimeError(f'task ended without a result ({result!r})')
 
 
 def _one_line(exc):

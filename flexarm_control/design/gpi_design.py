@@ -35,7 +35,6 @@ import math
 import sys
 
 import numpy as np
-from scipy.optimize import minimize
 
 from flexarm_control.design import add_design_parser
 
@@ -315,6 +314,7 @@ def tune_motor_pi(A, B, omega0, stiffness, decoupling_gain):
     start = np.array([B * B / (3.0 * A), B ** 3 / (27.0 * A)])
     # fatol above np.roots' rounding jitter (~1e-12 here): a tighter one is never met and
     # the search ran its 20,000 iterations (90 s) to the same gains as 126 (0.13 s).
+    from scipy.optimize import minimize  # 2 s to import: only where poles are searched
     result = minimize(lambda x: -decay(x), start, method='Nelder-Mead',
                       options={'xatol': 1e-9, 'fatol': 1e-10, 'maxiter': 20000})
     kp, ki = (float(v) for v in result.x)

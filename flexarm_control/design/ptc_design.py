@@ -36,7 +36,6 @@ from typing import Tuple
 
 import numpy as np
 from numpy.polynomial import polynomial as poly
-from scipy.linalg import expm
 
 #: Relative tolerance under which a plant pole counts as the integrator z = 1.
 INTEGRATOR_TOLERANCE = 1e-6
@@ -168,6 +167,7 @@ def discretize(model, sample_time):
     aug = np.zeros((n + 1, n + 1))
     aug[:n, :n] = a
     aug[:n, n] = b[:, 0]
+    from scipy.linalg import expm  # 1 s to import: only where a model is discretised
     phi = expm(aug * float(sample_time))
     ad, bd = phi[:n, :n], phi[:n, n]
     den = np.real(np.poly(ad))

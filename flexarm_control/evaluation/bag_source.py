@@ -33,7 +33,7 @@ import numpy as np
 from flexarm_control.evaluation.closing import ClosedOnExit
 from flexarm_control.evaluation.errors import BagError
 from flexarm_control.evaluation.message_types import store_name, TypeResolver, user_types
-from flexarm_control.evaluation.progress import ProgressBar
+from flexarm_control.evaluation.progress import no_progress
 from flexarm_control.evaluation.storage import open_storage_file
 from flexarm_control.evaluation.storage.metadata import (check_metadata, compression_mode,
                                                          locate_storage, STORAGE_SUFFIXES)
@@ -252,7 +252,7 @@ class BagSource(ClosedOnExit):
         ----------
         names : sequence of str
             Topic names.
-        progress : ProgressBar, optional
+        progress : flexarm_control.progress.ProgressBar, optional
             Advanced by the number of messages read.
 
         Yields
@@ -271,7 +271,7 @@ class BagSource(ClosedOnExit):
         """
         names = list(dict.fromkeys(names))
         infos = {name: self.readable_topic(name) for name in names}
-        progress = progress or ProgressBar(0, enabled=False)
+        progress = progress or no_progress()
         try:
             for storage_file in self._storages:
                 groups = {name: [conn.key for owner, conn in self._connections[name]

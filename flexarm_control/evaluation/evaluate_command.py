@@ -68,12 +68,12 @@ def _evaluate(args):
     from flexarm_control.evaluation import pipeline
     from flexarm_control.evaluation.options import (
         check_options, check_output_paths, from_arguments)
-    from flexarm_control.evaluation.progress import ProgressBar
+    from flexarm_control.evaluation.progress import reading_bar
     from flexarm_control.evaluation.report import format_report, write_outputs, write_tables
     from flexarm_control.evaluation.results import save_results
 
     def progress_factory(total, label):
-        return ProgressBar(total, label, enabled=args.progress)
+        return reading_bar(total, label, enabled=args.progress)
 
     options, output = from_arguments(args)
     check_options(options)

@@ -44,7 +44,7 @@ from flexarm_control.evaluation.bag_source import paused_gc
 from flexarm_control.evaluation.cdr_decode import decode_fixed, LayoutVaries
 from flexarm_control.evaluation.errors import BagError, one_line
 from flexarm_control.evaluation.field_plans import describe_type, plan_topic, ROLE_FIELDS
-from flexarm_control.evaluation.progress import ProgressBar
+from flexarm_control.evaluation.progress import no_progress
 from flexarm_control.evaluation.series_parts import (merge_parts, Part, Preallocated, reorder,
                                                      SIGNALS, without_repeated_names)
 
@@ -431,10 +431,6 @@ class _SeriesBuilder:
         return series
 
 
-def _no_progress(total, label):
-    return ProgressBar(total, label, enabled=False)
-
-
 def read_series(source, requests, decoder='auto', progress_factory=None):
     """
     Read several topics (or fields of one topic) in one pass over the storage.
@@ -468,7 +464,7 @@ def read_series(source, requests, decoder='auto', progress_factory=None):
     """
     if decoder not in DECODERS:
         raise ValueError(f'decoder must be one of {", ".join(DECODERS)}, got {decoder!r}')
-    progress_factory = progress_factory or _no_progress
+    progress_factory = progress_factory or no_progress
     builders = [_SeriesBuilder(source, request[0], request[1], decoder, tuple(request[2]))
                 if isinstance(request, tuple) else request for request in requests]
     topics = list(dict.fromkeys(b.topic for b in builders))

@@ -429,9 +429,8 @@ def write_replay_json(result, path):
 
 def plot_replay(joint_replay, path):
     """Plot the recorded and replayed commands and their difference into a PNG."""
-    import matplotlib
-    matplotlib.use('Agg')
-    from matplotlib import pyplot as plt
+    from flexarm_control.evaluation.report import headless_pyplot
+    plt = headless_pyplot()
     from flexarm_control.evaluation.metrics import seconds_since
     r = joint_replay
     t = seconds_since(r.stamps_ns, r.stamps_ns[0]) if r.stamps_ns.size else np.zeros(0)

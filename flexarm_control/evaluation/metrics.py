@@ -13,7 +13,6 @@ import math
 from typing import Callable, Optional, Sequence
 
 import numpy as np
-from scipy import signal as sps
 
 from .errors import BagError
 from .path_error import clean_polyline, path_distance, signed_path_distance
@@ -148,6 +147,7 @@ def error_statistics(error, unit: str, scale: float = 1.0) -> ErrorStats:
 
 @functools.lru_cache(maxsize=64)
 def _highpass(order, cutoff_hz, sampling_hz):
+    from scipy import signal as sps  # 3 s to import: only where a filter is made
     sos = sps.butter(order, cutoff_hz, btype='highpass', fs=sampling_hz, output='sos')
     sos.setflags(write=False)
     return sos
@@ -217,7 +217,8 @@ def chattering_index(signal, sample_time: float, cutoff_hz: float = 20.0,
         raise ValueError(
             f'signal has {samples.size} samples; zero-phase filtering with an '
             f'order-{order} Butterworth needs at least {min_length}')
-    high_passed = sps.sosfiltfilt(sos, samples)
+    from scipy.signal import sosfiltfilt
+    high_passed = sosfiltfilt(sos, samples)
     return float(np.mean(np.abs(high_passed)))
 
 

@@ -11,17 +11,28 @@ import csv
 import json
 import os
 
-import matplotlib
-matplotlib.use('Agg')  # headless: no display on the test or robot machines
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
 
-from flexarm_control.evaluation.results import save_results  # noqa: E402
-from flexarm_control.provenance import provenance  # noqa: E402
+from flexarm_control.evaluation.results import save_results
+from flexarm_control.provenance import provenance
 
-__all__ = ['format_table', 'format_report', 'write_csv', 'write_json', 'write_markdown',
-           'write_tables', 'plot_tracking', 'plot_error_histogram', 'write_reports',
-           'write_outputs', 'REPORT_FILES', 'OUTPUT_FILES']
+__all__ = ['headless_pyplot', 'format_table', 'format_report', 'write_csv', 'write_json',
+           'write_markdown', 'write_tables', 'plot_tracking', 'plot_error_histogram',
+           'write_reports', 'write_outputs', 'REPORT_FILES', 'OUTPUT_FILES']
+
+
+def headless_pyplot():
+    """
+    Return ``matplotlib.pyplot`` on the Agg backend (no display on test or robot machines).
+
+    Imported where a figure is drawn, never at module import: matplotlib costs a process
+    about a second, and the nodes, the recorder and the command line draw nothing.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
 
 #: Files :func:`write_reports` writes into a folder.
 REPORT_FILES = ('metrics.csv', 'metrics.json', 'metrics.md', 'tracking.png',
@@ -175,6 +186,7 @@ def plot_tracking(times, errors: dict, error_units: dict, efforts: dict, effort_
     panel_count = len(errors) + (1 if efforts else 0)
     if panel_count == 0:
         raise ValueError('nothing to plot: errors and efforts are both empty')
+    plt = headless_pyplot()
     figure, axes = plt.subplots(panel_count, 1, sharex=True, squeeze=False,
                                 figsize=(8.0, 2.2 * panel_count + 0.6))
     axes = axes[:, 0]
@@ -203,6 +215,7 @@ def plot_error_histogram(result, path, title='', bins=60):
                for name, stats in result.signals.items()]
     columns = min(3, len(signals))
     rows = -(-len(signals) // columns)
+    plt = headless_pyplot()
     figure, axes = plt.subplots(rows, columns, squeeze=False,
                                 figsize=(3.6 * columns, 2.6 * rows + 0.6))
     for axis in axes.ravel()[len(signals):]:

@@ -12,7 +12,6 @@ import math
 import numpy as np
 
 from flexarm_control.evaluation.metrics import _highpass, ErrorStats
-from scipy.signal import sosfilt
 
 __all__ = ['RunningStats', 'CausalChattering', 'StampGaps']
 
@@ -128,6 +127,7 @@ class CausalChattering:
             k += 1
         if k < n:
             # sosfilt runs the same recursion as _filter, in C, from the state kept.
+            from scipy.signal import sosfilt  # imported by _highpass already
             out, state = sosfilt(self.sos, values[k:], zi=np.asarray(self.state, dtype=float))
             self.state = state.tolist()
             self.count += n - k

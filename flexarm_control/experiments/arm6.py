@@ -270,9 +270,8 @@ def tables(rows, run):
 
 def figures(rows, traces, output_dir):
     """Write the study's PNG figures; return their paths."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from flexarm_control.evaluation.report import headless_pyplot
+    plt = headless_pyplot()
     paths = []
     laws = [law for law in LAWS if any(key[0] == law for key in traces)]
     for trajectory in TRAJECTORIES:

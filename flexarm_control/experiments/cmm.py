@@ -356,9 +356,8 @@ def write_figures(traces, output_dir):
         The files written.
 
     """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from flexarm_control.evaluation.report import headless_pyplot
+    plt = headless_pyplot()
     paths = []
     styles = {('pi', None): ('C0', '-'), ('ptc', None): ('C3', '-'),
               ('ptc', SATURATED_LIMIT): ('C2', '--')}

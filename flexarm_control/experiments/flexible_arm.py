@@ -305,9 +305,8 @@ def write_comparison_figure(traces, path):
         PNG file to write.
 
     """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from flexarm_control.evaluation.report import headless_pyplot
+    plt = headless_pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True)
     for law in ('gpi', 'pi', 'integral'):
         if law not in traces:
@@ -336,9 +335,8 @@ def write_comparison_figure(traces, path):
 
 def write_robustness_figure(traces, path):
     """Write the GPI tip error for each true omega0 (printed and stated poles), PNG."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from flexarm_control.evaluation.report import headless_pyplot
+    plt = headless_pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for ax, law in zip(axes, ('gpi', 'gpi-stated')):
         for factor in OMEGA0_FACTORS:

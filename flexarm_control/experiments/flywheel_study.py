@@ -167,9 +167,8 @@ def _sweep_row(rows, law, coupled, duration):
 
 def write_figures(rows, traces, laws, output_dir):
     """Write error-vs-time per law pair, torque traces and max/RMS vs duration (PNG)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from flexarm_control.evaluation.report import headless_pyplot
+    plt = headless_pyplot()
     paths = []
     pairs = [p for p in (('pid', 'dic'), ('tarokh', 'ddic')) if all(x in traces for x in p)]
     if pairs:

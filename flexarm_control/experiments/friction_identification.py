@@ -115,9 +115,8 @@ def identify(recordings, directory=None):
 
 def plot_identification(result, rig_friction, path):
     """Plot measured points, the fitted model and the rig's true friction curve (PNG)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from flexarm_control.evaluation.report import headless_pyplot
+    plt = headless_pyplot()
     fig, axes = plt.subplots(1, len(result), figsize=(5 * len(result), 3.6), squeeze=False)
     for ax, (j, (joint, (model, v, tau, _))) in zip(axes[0], enumerate(result.items())):
         grid = np.linspace(-max(SPEEDS) * 1.05, max(SPEEDS) * 1.05, 801)

@@ -204,9 +204,8 @@ def write_front(law, trials, committed, objectives, output_dir):
 
 
 def _plot(law, trials, committed, objectives, path):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from flexarm_control.evaluation.report import headless_pyplot
+    plt = headless_pyplot()
     x, y = objectives[0], objectives[1] if len(objectives) > 1 else objectives[0]
     done = [t for t in trials if t.values is not None]
     front = sorted((t for t in done if t.on_front), key=lambda t: t.values[x])

@@ -277,9 +277,8 @@ def write_outputs(output_dir, rows, claim_rows, table, failures):
 
 def plot_map(table, path):
     """Heat map: margin of each claim (columns) per setting (rows), log colour scale."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from flexarm_control.evaluation.report import headless_pyplot
+    plt = headless_pyplot()
     from matplotlib.colors import LogNorm
     names = [r['name'] for r in table]
     data = np.array([[r[f'{c}_margin'] if r[f'{c}_margin'] is not None else np.nan
