@@ -8,8 +8,9 @@ to the left of the direction of travel. For a path in space (3-D points,
 :func:`path_distance`) the distance has no side.
 """
 
+import itertools
+
 import numpy as np
-from scipy.spatial import cKDTree
 
 __all__ = ['signed_path_distance', 'path_distance', 'clean_polyline', 'is_closed_polyline']
 
@@ -122,6 +123,13 @@ class _Polyline:
             norms[hairpin] = 1.0
         self.vertex_tangent = vertex_tangent / norms[:, None]
         self.unit_tangent = unit_tangent
+        # Contiguous per-segment columns for the gathers of distance_to_segments.
+        self.start_x = vertices[self.segment_start, 0].copy()
+        self.start_y = vertices[self.segment_start, 1].copy()
+        self.end_x = vertices[self.segment_end, 0].copy()
+        self.end_y = vertices[self.segment_end, 1].copy()
+        self.delta_x = self.delta[:, 0].copy()
+        self.delta_y = self.delta[:, 1].copy()
 
     def segments_at_vertices(self, vertex_index: np.ndarray) -> tuple:
         """Return the two segment indices adjacent to each vertex and validity."""
@@ -133,32 +141,55 @@ class _Polyline:
         return (before, before >= 0, np.minimum(after, self.segment_count - 1),
                 after < self.segment_count)
 
-    def distance_to_segments(self, points: np.ndarray, segment: np.ndarray):
-        """Unsigned distance, clamped parameter and foot for point/segment pairs."""
-        # Per coordinate (x, y) rather than on trailing axes of length 2, where numpy's
-        # per-call cost dominates; the same operations in the same order.
-        start = self.vertices[self.segment_start[segment]]
-        delta = self.delta[segment]
-        px, py = points[..., 0], points[..., 1]
-        sx, sy = start[..., 0], start[..., 1]
-        dx, dy = delta[..., 0], delta[..., 1]
-        parameter = ((px - sx) * dx + (py - sy) * dy) / self.length_sq[segment]
+    def distance_to_segments(self, px, py, segment):
+        """
+        Unsigned distance and clamped parameter for point/segment pairs.
+
+        ``px``, ``py`` broadcast against ``segment`` (e.g. shape (N, 1) against (N, k)).
+        The feet are not formed here (only the chosen pairs need them: :meth:`foot`).
+        """
+        # Per coordinate, on contiguous per-segment columns, in place: numpy's cost per
+        # temporary dominates these element counts. Each value is the same operations in
+        # the same order as parameter = ((p - s) . d) / |d|^2, clipped, foot = s + t d.
+        sx, sy = self.start_x[segment], self.start_y[segment]
+        dx, dy = self.delta_x[segment], self.delta_y[segment]
+        parameter = px - sx
+        parameter *= dx
+        other = py - sy
+        other *= dy
+        parameter += other
+        parameter /= self.length_sq[segment]
         np.clip(parameter, 0.0, 1.0, out=parameter)
-        fx = sx + parameter * dx
-        fy = sy + parameter * dy
-        # Use the exact vertex when clamped so both adjacent segments agree.
+        ex, ey = self._feet_into(segment, parameter, sx, sy, dx, dy)
+        np.subtract(px, ex, out=ex)
+        np.subtract(py, ey, out=ey)
+        ex *= ex
+        ey *= ey
+        ex += ey
+        return np.sqrt(ex, out=ex), parameter
+
+    def _feet_into(self, segment, parameter, sx, sy, dx, dy):
+        """Return the feet s + t d as (x, y), written over ``dx`` and ``dy``."""
+        fx = np.multiply(parameter, dx, out=dx)
+        fx += sx
+        fy = np.multiply(parameter, dy, out=dy)
+        fy += sy
+        # The exact vertex where clamped to the end, so both adjacent segments agree.
         at_end = parameter == 1.0
         if at_end.any():
-            end = self.vertices[self.segment_end[segment[at_end]]]
-            fx[at_end] = end[:, 0]
-            fy[at_end] = end[:, 1]
-        ex = px - fx
-        ey = py - fy
-        distance = np.sqrt(ex * ex + ey * ey)
-        return distance, parameter, np.stack((fx, fy), axis=-1)
+            fx[at_end] = self.end_x[segment[at_end]]
+            fy[at_end] = self.end_y[segment[at_end]]
+        return fx, fy
 
-    def signed(self, points, segment, parameter, foot, distance) -> np.ndarray:
+    def foot(self, segment, parameter):
+        """Return the foot on each segment at its clamped parameter, shape (N, 2)."""
+        return np.stack(self._feet_into(
+            segment, parameter, self.start_x[segment], self.start_y[segment],
+            self.delta_x[segment], self.delta_y[segment]), axis=-1)
+
+    def signed(self, points, segment, parameter, distance) -> np.ndarray:
         """Apply the left-positive sign convention to the chosen feet."""
+        foot = self.foot(segment, parameter)
         tangent = self.unit_tangent[segment]
         at_start = parameter <= 0.0
         at_end = parameter >= 1.0
@@ -172,6 +203,7 @@ class _Polyline:
 
 def _nearest_vertices(vertices, query):
     """Return the k-d tree, k and each query point's k nearest vertices (distances, ids)."""
+    from scipy.spatial import cKDTree  # 2 s to import: only where a path is scored
     tree = cKDTree(vertices)
     k = min(NEAREST_VERTICES, vertices.shape[0])
     distance, index = tree.query(query, k=k)
@@ -236,52 +268,52 @@ def signed_path_distance(points, polyline, closed=None) -> np.ndarray:
     before, before_ok, after, after_ok = path.segments_at_vertices(vertex_index)
     candidates = np.concatenate([before, after], axis=1)
     valid = np.concatenate([before_ok, after_ok], axis=1)
-    distance, parameter, foot = path.distance_to_segments(query[:, None, :], candidates)
-    distance = np.where(valid, distance, np.inf)
+    qx = np.ascontiguousarray(query[:, 0])
+    qy = np.ascontiguousarray(query[:, 1])
+    distance, parameter = path.distance_to_segments(qx[:, None], qy[:, None], candidates)
+    distance[~valid] = np.inf
     best = np.argmin(distance, axis=1)
     rows = np.arange(query.shape[0])
     best_segment = candidates[rows, best]
     best_distance = distance[rows, best]
     best_parameter = parameter[rows, best]
-    best_foot = foot[rows, best]
 
     # Exactness certificate (see docstring); exhaustive when k covers all.
     if k < vertices.shape[0]:
         uncertain = best_distance > vertex_distance[:, -1] - 0.5 * path.max_length
         if np.any(uncertain):
-            _refine(tree, path, query, np.flatnonzero(uncertain), best_segment,
-                    best_distance, best_parameter, best_foot)
-    return path.signed(query, best_segment, best_parameter, best_foot, best_distance)
+            _refine(tree, path, qx, qy, np.flatnonzero(uncertain), best_segment,
+                    best_distance, best_parameter)
+    return path.signed(query, best_segment, best_parameter, best_distance)
 
 
-def _refine(tree, path, query, point_ids, best_segment, best_distance,
-            best_parameter, best_foot) -> None:
+def _refine(tree, path, qx, qy, point_ids, best_segment, best_distance,
+            best_parameter) -> None:
     """Exact search for uncertain points via a radius query (in place)."""
     # A segment closer than d has a point within d, hence an end vertex
     # within d + L/2 of the query point.
     scale = max(1.0, float(np.abs(path.vertices).max()))
     radius = best_distance[point_ids] + 0.5 * path.max_length + 1e-9 * scale
-    neighbour_lists = tree.query_ball_point(query[point_ids], r=radius)
-    counts = np.fromiter((len(n) for n in neighbour_lists), dtype=int,
-                         count=len(point_ids))
+    neighbour_lists = tree.query_ball_point(np.column_stack([qx[point_ids], qy[point_ids]]),
+                                            r=radius)
+    counts = np.fromiter(map(len, neighbour_lists), dtype=int, count=len(point_ids))
     if counts.sum() == 0:
         return
     owner = np.repeat(point_ids, counts)
-    vertex_index = np.fromiter((v for n in neighbour_lists for v in n), dtype=int,
+    vertex_index = np.fromiter(itertools.chain.from_iterable(neighbour_lists), dtype=int,
                                count=int(counts.sum()))
     before, before_ok, after, after_ok = path.segments_at_vertices(vertex_index)
     # Both segments adjacent to each vertex as two columns; owner stays sorted
     # (np.repeat of increasing ids), so per-point minima come from reduceat.
     pair_segment = np.column_stack([before, after])
-    distance, parameter, foot = path.distance_to_segments(query[owner][:, None, :],
-                                                          pair_segment)
-    distance = np.where(np.column_stack([before_ok, after_ok]), distance, np.inf)
+    distance, parameter = path.distance_to_segments(qx[owner][:, None], qy[owner][:, None],
+                                                    pair_segment)
+    distance[~np.column_stack([before_ok, after_ok])] = np.inf
     column = np.argmin(distance, axis=1)
     pair_rows = np.arange(owner.size)
     distance = distance[pair_rows, column]
     segment = pair_segment[pair_rows, column]
     parameter = parameter[pair_rows, column]
-    foot = foot[pair_rows, column]
     group_start = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
     group_min = np.minimum.reduceat(distance, group_start)
     group_size = np.diff(np.r_[group_start, owner.size])
@@ -296,7 +328,6 @@ def _refine(tree, path, query, point_ids, best_segment, best_distance,
     best_segment[ids] = segment[chosen]
     best_distance[ids] = distance[chosen]
     best_parameter[ids] = parameter[chosen]
-    best_foot[ids] = foot[chosen]
 
 
 def path_distance(points, polyline):
