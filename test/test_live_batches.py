@@ -275,6 +275,63 @@ def test_batches_of_a_bag_equal_the_offline_evaluation(tmp_path):
         assert live.signals[joint].samples == offline.signals[joint].samples
 
 
+def _feed_named(stream, t, rows, goals, chunks):
+    """Feed ``rows`` (names, position, effort) one at a time or in chunks of one layout."""
+    cuts = set(goals) | set(chunks or range(t.size)) | {t.size}
+    cuts |= {k for k in range(1, t.size) if rows[k][0] != rows[k - 1][0]}
+    start = 0
+    for stop in sorted(cuts):
+        if start in goals:
+            stream.add_goal(*goals[start])
+        if stop > start:
+            if chunks is None:
+                for k in range(start, stop):
+                    stream.add_measurement(int(t[k]), *rows[k])
+            else:
+                stream.add_measurements(t[start:stop], rows[start][0],
+                                        np.array([r[1] for r in rows[start:stop]]),
+                                        np.array([r[2] for r in rows[start:stop]]))
+        start = stop
+    return stream.finish()
+
+
+@pytest.mark.parametrize('chunks', [None, [64, 700, 1000, 1004, 1500, 2200]])
+@pytest.mark.parametrize('setpoints', [False, True])
+def test_each_measurement_is_read_by_its_own_joint_names(chunks, setpoints):
+    # A publisher that reorders its joints now and then, and leaves joint b out of ten
+    # messages: each message is read by its names (the absent joint is NaN there, as the
+    # offline merge of a bag has it), never by the first message's columns.
+    t, position, effort, goals = _stream_inputs()
+    if setpoints:
+        goals = {}
+    order = ('c', 'a', 'b')
+    swap = [JOINTS.index(n) for n in order]
+    rows, absent = [], np.zeros(t.size, dtype=bool)
+    for k in range(t.size):
+        if 1000 <= k < 1010:
+            rows.append((('a', 'c'), position[k, [0, 2]], effort[k, [0, 2]]))
+            absent[k] = True
+        elif k % 3 == 1:
+            rows.append((order, position[k, swap], effort[k, swap]))
+        else:
+            rows.append((JOINTS, position[k], effort[k]))
+    expected_position, expected_effort = position.copy(), effort.copy()
+    expected_position[absent, 1] = np.nan
+    expected_effort[absent, 1] = np.nan
+    plain = [(JOINTS, p, e) for p, e in zip(expected_position, expected_effort)]
+    one, named = StreamingEvaluator(plot_points=500), StreamingEvaluator(plot_points=500)
+    if setpoints:
+        for stream in (one, named):
+            for k in range(0, t.size, 50):
+                stream.add_setpoint(int(t[k]), JOINTS, [0.1, 0.2, 0.3])
+    expected = _feed_named(one, t, plain, goals, None)
+    result = _feed_named(named, t, rows, goals, chunks)
+    _assert_same(result, expected)
+    assert result.signals['b'].samples == expected.signals['b'].samples
+    assert result.signals['a'].samples > result.signals['b'].samples
+    assert named.measurements == one.measurements == t.size
+
+
 # -- the live session's buffer ---------------------------------------------------------------
 
 def test_live_session_buffers_decodes_and_scores_as_the_stream_would(context):

@@ -36,6 +36,12 @@ from flexarm_control.evaluation.running_statistics import (  # noqa: F401
 __all__ = ['RunningStats', 'CausalChattering', 'StampGaps', 'StreamingEvaluator']
 
 
+def _picked(row, columns):
+    """Return ``row``'s values at ``columns`` as floats (NaN where absent: -1 or too short)."""
+    width = len(row)
+    return np.array([row[c] if 0 <= c < width else np.nan for c in columns], dtype=float)
+
+
 class StreamingEvaluator:
     """
     The offline evaluation of one reference and one measurement, fed message by message.
@@ -115,10 +121,27 @@ class StreamingEvaluator:
                 raise BagError(f'reference and measurement have no joint name in common '
                                f'({", ".join(ref)} vs {", ".join(meas)})')
         self.names = names
-        self._meas_columns = [meas.index(n) for n in names]
+        self._columns_of = {meas: [meas.index(n) for n in names]}
         self._ref_columns = [ref.index(n) for n in names]
         self.stats = [RunningStats() for _ in names]
         self.chattering = [CausalChattering(self.cutoff_hz) for _ in names]
+
+    def _columns(self, measured_names):
+        """
+        Return the column of each scored joint in a measurement naming these (-1: absent).
+
+        A publisher may order its joints differently from message to message, or leave one
+        out: each message is read by its own names, as the offline merge reads a bag (a
+        joint a message does not name is NaN at that sample, not another joint's value).
+        """
+        key = tuple(measured_names)
+        columns = self._columns_of.get(key)
+        if columns is None:
+            if len(self._columns_of) > 64:  # a stream has few layouts; stay bounded
+                self._columns_of = {}
+            columns = [key.index(n) if n in key else -1 for n in self.names]
+            self._columns_of[key] = columns
+        return columns
 
     # -- input --------------------------------------------------------------------------
     def add_goal(self, stamp_ns, joint_names, points):
@@ -191,15 +214,15 @@ class StreamingEvaluator:
         if n == 0:
             return
         goals = self.kind == 'trajectory' or (self.kind is None and self._unreceived)
-        if not goals or n < 2 or np.any(times_ns[1:] < times_ns[:-1]) or (
-                self.names is not None and max(self._meas_columns) >= position.shape[1]):
+        if not goals or n < 2 or np.any(times_ns[1:] < times_ns[:-1]):
             for k in range(n):
                 self.add_measurement(int(times_ns[k]), joint_names, position[k],
                                      None if effort is None else effort[k])
             return
         self.add_measurement(int(times_ns[0]), joint_names, position[0],
                              None if effort is None else effort[0])
-        if max(self._meas_columns) >= position.shape[1]:
+        columns = self._columns(joint_names)
+        if min(columns) < 0 or max(columns) >= position.shape[1]:
             for k in range(1, n):
                 self.add_measurement(int(times_ns[k]), joint_names, position[k],
                                      None if effort is None else effort[k])
@@ -208,12 +231,12 @@ class StreamingEvaluator:
         # the timeline now starts with the goal in force at the first one, if any.
         activations = np.array([entry[0] for entry in self._timeline], dtype=np.int64)
         index = np.searchsorted(activations, times_ns, side='right') - 1
-        values = np.asarray(position, dtype=float)[:, self._meas_columns]
+        values = np.asarray(position, dtype=float)[:, columns]
         efforts = None
         if effort is not None:
             effort = np.asarray(effort, dtype=float)
             efforts = np.full(values.shape, np.nan)
-            for j, c in enumerate(self._meas_columns):
+            for j, c in enumerate(columns):
                 if c < effort.shape[1]:
                     efforts[:, j] = effort[:, c]
         starts = set((np.flatnonzero(index[1:] != index[:-1]) + 1).tolist())
@@ -250,7 +273,8 @@ class StreamingEvaluator:
     def _measure_goal(self, t, names, position, effort):
         if self.names is None:
             self._match(names, self._unreceived[0][1] if self._unreceived else ())
-        values = np.array([position[c] for c in self._meas_columns], dtype=float)
+        columns = self._columns(names)
+        values = _picked(position, columns)
         for stamp, goal_names, points in self._unreceived:
             self._accept(stamp, goal_names, points, t)
         self._unreceived = []
@@ -263,7 +287,7 @@ class StreamingEvaluator:
             self._first_finite = np.where(np.isnan(self._first_finite) & finite, values,
                                           self._first_finite)
             self._last_finite = np.where(finite, values, self._last_finite)
-        self._score(t, values, reference, effort)
+        self._score(t, values, reference, effort, columns)
 
     def _accept(self, stamp, goal_names, points, received):
         columns = [list(goal_names).index(n) if n in goal_names else -1 for n in self.names]
@@ -345,7 +369,8 @@ class StreamingEvaluator:
             if not known and not final:
                 self.forced += 1
             t, names, position, effort = self._waiting.pop(0)
-            values = np.array([position[c] for c in self._meas_columns], dtype=float)
+            columns = self._columns(names)
+            values = _picked(position, columns)
             times = np.asarray(self._ref_times, dtype=np.int64)
             refs = np.array([v[self._ref_columns] for v in self._ref_values], dtype=float)
             if times[0] > t:
@@ -354,14 +379,14 @@ class StreamingEvaluator:
             reference = resample(times, refs, np.array([t], dtype=np.int64), interp)[0]
             if self.first_ns is None:
                 self.first_ns = int(times[0])
-            self._score(t, values, reference, effort)
+            self._score(t, values, reference, effort, columns)
             # Keep the reference samples still needed: from the last one at or before t.
             keep = int(np.searchsorted(times, t, side='right')) - 1
             if keep > 0:
                 del self._ref_times[:keep], self._ref_values[:keep]
 
     # -- scoring ------------------------------------------------------------------------
-    def _score(self, t, values, reference, effort):
+    def _score(self, t, values, reference, effort, columns):
         if reference is None or not np.any(np.isfinite(reference)):
             self.left_out += 1
             return
@@ -371,8 +396,7 @@ class StreamingEvaluator:
                 self.stats[j].add(e)
         self._plot.add(t, error)
         if effort is not None:
-            row = np.array([effort[c] if c < len(effort) else np.nan
-                            for c in self._meas_columns], dtype=float)
+            row = _picked(effort, columns)
             for j, u in enumerate(row.tolist()):
                 self.chattering[j].add(t, u)
             self._effort_plot.add(t, row)
