@@ -1,5 +1,6 @@
 """command_mux: one group command per stamp in the group's order; missing joints stop."""
 
+import contextlib
 import math
 import time
 
@@ -17,18 +18,20 @@ from flexarm_msgs.msg import JointCommand
 from std_msgs.msg import Float64MultiArray
 
 
-@pytest.fixture
-def rig():
+@contextlib.contextmanager
+def mux_rig(profile='realtime', **params):
+    """Yield (mux, got, send, spin, helper): a mux between a helper's publisher and reader."""
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, domain_id=unique_domain_id())
+    overrides = {'joints': ['wrist', 'shoulder', 'elbow'], 'timeout': 0.2,
+                 'diagnostics_period': 0.0, 'qos_profile': profile, **params}
     mux = CommandMuxNode(context=ctx, parameter_overrides=[
-        Parameter('joints', value=['wrist', 'shoulder', 'elbow']),
-        Parameter('timeout', value=0.2), Parameter('diagnostics_period', value=0.0)])
+        Parameter(k, value=v) for k, v in overrides.items()])
     helper = rclpy.create_node('helper', context=ctx)
     got = []
     helper.create_subscription(Float64MultiArray, 'effort_controller/commands',
-                               lambda m: got.append(list(m.data)), qos.REALTIME_FAN_IN)
-    pub = helper.create_publisher(JointCommand, 'joint_commands', qos.REALTIME_FAN_IN)
+                               lambda m: got.append(list(m.data)), qos.fan_in(profile))
+    pub = helper.create_publisher(JointCommand, 'joint_commands', qos.fan_in(profile))
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(mux)
     ex.add_node(helper)
@@ -46,11 +49,50 @@ def rig():
 
     assert spin(lambda: pub.get_subscription_count() and
                 mux._pub.get_subscription_count())
-    yield mux, got, send, spin
-    ex.shutdown()
-    mux.destroy_node()
-    helper.destroy_node()
-    rclpy.try_shutdown(context=ctx)
+    try:
+        yield mux, got, send, spin, helper
+    finally:
+        ex.shutdown()
+        mux.destroy_node()
+        helper.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def rig():
+    with mux_rig() as (mux, got, send, spin, _):
+        yield mux, got, send, spin
+
+
+def send_all(send, k, efforts):
+    for joint, e in zip(('wrist', 'shoulder', 'elbow'), efforts):
+        send(joint, e, k)
+
+
+@pytest.mark.parametrize('profile', ['lockstep', 'realtime'])
+def test_arrays_wait_until_the_output_has_matched_its_readers(profile):
+    # Writer-side start-up handshake: the mux's writer can learn of a reader after that
+    # reader has matched the mux, and an array sent then would be lost. Held until the
+    # second reader is there: every array in lockstep, the newest only in real time.
+    with mux_rig(profile, wait_for_subscribers=2, timeout=30.0) as (mux, got, send, spin,
+                                                                    helper):
+        send_all(send, 1, (1.0, 2.0, 3.0))
+        send_all(send, 2, (4.0, 5.0, 6.0))
+        assert spin(lambda: mux.published == 2)
+        assert not spin(lambda: got, timeout=0.2)
+        assert mux._pub.holding == (2 if profile == 'lockstep' else 1)
+        second = []
+        helper.create_subscription(Float64MultiArray, 'effort_controller/commands',
+                                   lambda m: second.append(list(m.data)),
+                                   qos.fan_in(profile))
+        want = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]] if profile == 'lockstep' else [
+            [4.0, 5.0, 6.0]]
+        assert spin(lambda: len(got) == len(want) and len(second) == len(want))
+        assert got == want and second == want
+        assert mux._pub.holding == 0 and mux._pub.held == 2
+        # Open from now on: the next array goes straight out.
+        send_all(send, 3, (7.0, 8.0, 9.0))
+        assert spin(lambda: len(second) == len(want) + 1) and second[-1] == [7.0, 8.0, 9.0]
 
 
 def test_group_order_and_one_array_per_stamp(rig):

@@ -107,6 +107,51 @@ def test_missing_controller_gets_zero_effort_and_others_go_on(context):
         assert sim.plant.applied_torque[0] != 0.0
 
 
+def test_the_simulator_starts_only_once_its_command_input_has_its_writers(context):
+    # Subscribers of /joint_states are there from the start; the one command writer it is
+    # told to wait for comes later: nothing is published before it has matched.
+    from flexarm_msgs.msg import JointCommand
+    sim = PlantSimulatorNode(context=context, parameter_overrides=[
+        Parameter('duration', value=0.01), Parameter('wait_for_subscribers', value=1),
+        Parameter('wait_for_command_publishers', value=1)])
+    with beside_helper(context, sim) as (ex, helper):
+        states = []
+        helper.create_subscription(JointState, 'joint_states', states.append,
+                                   qos.data('lockstep'))
+        spin_until(ex, lambda: False, timeout=1.0)
+        assert not sim._started and states == []
+        helper.create_publisher(JointCommand, 'joint_commands', qos.data('lockstep'))
+        assert spin_until(ex, lambda: sim._started and states, timeout=30.0)
+
+
+def test_a_controller_holds_its_commands_until_its_readers_have_matched(context):
+    # The writer's half of the start-up handshake (the reader's half above): commands
+    # answered before the command topic has its two readers are held, then sent in order.
+    from flexarm_msgs.msg import JointCommand
+    ctrl = JointControllerNode(context=context, parameter_overrides=[
+        Parameter('hold_without_reference', value=True),
+        Parameter('wait_for_subscribers', value=2)])
+    with beside_helper(context, ctrl) as (ex, helper):
+        first, second = [], []
+        helper.create_subscription(JointCommand, 'joint_commands', first.append,
+                                   qos.data('lockstep'))
+        js_pub = helper.create_publisher(JointState, 'joint_states', qos.data('lockstep'))
+        assert spin_until(ex, lambda: js_pub.get_subscription_count() > 0)
+        for k in (1, 2, 3):
+            msg = JointState(name=['joint1'], position=[0.1 * k], velocity=[0.0],
+                             effort=[0.0])
+            msg.header.stamp.sec = k
+            js_pub.publish(msg)
+        assert spin_until(ex, lambda: ctrl.answered == 3, timeout=30.0)
+        assert not spin_until(ex, lambda: first, timeout=0.3)
+        assert ctrl._output.publisher.holding == 3
+        helper.create_subscription(JointCommand, 'joint_commands', second.append,
+                                   qos.data('lockstep'))
+        assert spin_until(ex, lambda: len(first) == 3 and len(second) == 3, timeout=30.0)
+        assert [m.measurement_stamp.sec for m in first] == [1, 2, 3]
+        assert [m.measurement_stamp.sec for m in second] == [1, 2, 3]
+
+
 @pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
 def test_recorder_closes_bag_cleanly_on_signal(tmp_path, sig):
     import os

@@ -219,17 +219,27 @@ def test_a_launch_whose_recorder_is_killed_fails_naming_it(tmp_path, env):
 def test_topic_echo_of_the_group_command_path(tmp_path, env):
     # The ros2_control path: controllers -> command_mux -> Float64MultiArray, as a group
     # effort controller receives it; ros2 topic echo shows the message.
-    run = Background(['ros2', 'launch', 'flexarm_control', 'experiment.launch.py',
-                      'experiment:=flywheel-pid-circle-coupled', 'command_path:=mux',
-                      f'output:={tmp_path}', f'stop_after:={STOP_AFTER}'], env)
+    # The echo subscribes first: the mux waits only for the run's own readers, so an echo
+    # started beside the launch could come up after a short run's last command.
+    topic = '/effort_controller/commands'
+    echo = Background(['ros2', 'topic', 'echo', '--once', '--no-daemon', topic,
+                       'std_msgs/msg/Float64MultiArray'], env)
+    run = None
     try:
-        echo = subprocess.run(['ros2', 'topic', 'echo', '--once', '--no-daemon',
-                               '/effort_controller/commands', 'std_msgs/msg/Float64MultiArray'],
-                              capture_output=True, text=True, env=env, timeout=300)
-        assert 'data:' in echo.stdout and 'layout:' in echo.stdout, echo.stderr
+        info = ros2(env, 'topic', 'info', topic,
+                    until=lambda r: 'Subscription count: 1' in r.stdout)
+        assert 'Subscription count: 1' in info.stdout, _out(info)
+        run = Background(['ros2', 'launch', 'flexarm_control', 'experiment.launch.py',
+                          'experiment:=flywheel-pid-circle-coupled', 'command_path:=mux',
+                          f'output:={tmp_path}', f'stop_after:={STOP_AFTER}'], env)
+        echo.proc.wait(300)
+        out = ''.join(echo.lines)
+        assert 'data:' in out and 'layout:' in out, out
         run.proc.wait(600)
     finally:
-        run.stop()
+        echo.stop()
+        if run is not None:
+            run.stop()
     assert run.proc.returncode == 0, ''.join(run.lines)[-3000:]
     _assert_same_samples(tmp_path / 'bag', _plain('flywheel-pid-circle-coupled'))
 

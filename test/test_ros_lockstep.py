@@ -1,5 +1,8 @@
 """Lockstep run through the real nodes (separate processes) vs the plain-Python loop."""
 
+import os
+import resource
+
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
@@ -103,6 +106,40 @@ def test_realtime_run_is_reproduced_by_replaying_its_applied_commands(tmp_path, 
     kept = ~np.isnan(rec.true_position[:, 0])
     assert_allclose(rec.true_position[kept], replay.true_position[k[kept]], rtol=0,
                     atol=1e-9)
+
+
+def _fifo_permitted():
+    try:
+        return os.sched_get_priority_max(os.SCHED_FIFO) > 0 and (
+            os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= 11)
+    except (AttributeError, OSError):
+        return False
+
+
+def test_process_priority_puts_the_control_processes_under_sched_fifo(tmp_path, capfd):
+    # The policy is set in each process before it starts (as chrt -f), so the DDS threads
+    # it creates inherit it; the recorder's process keeps the default scheduler.
+    from flexarm_control.experiments import flywheel
+    e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=0.1)
+    policies = {}
+
+    def started(pids):
+        for name, pid in pids.items():  # of each process's main thread
+            policies[name] = os.sched_getscheduler(pid)
+            policies[name + ' priority'] = os.sched_getparam(pid).sched_priority
+    run_through_ros(e, str(tmp_path), domain_id=unique_domain_id(), timeout=300,
+                    verbose=False, mode='realtime', layout='isolated', process_priority=10,
+                    realtime_options={'realtime_priority': 11}, on_start=started)
+    control = [n for n in policies if not n.endswith('priority') and n != 'bag_recorder']
+    assert {'joint1_controller', 'joint2_controller', 'plant_simulator'} <= set(control)
+    assert policies['bag_recorder'] != os.SCHED_FIFO
+    if _fifo_permitted():
+        assert all(policies[n] == os.SCHED_FIFO for n in control), policies
+        assert all(policies[n + ' priority'] == 10 for n in control), policies
+    else:
+        assert 'SCHED_FIFO priority 10 not permitted here' in capfd.readouterr().err
+    with pytest.raises(ValueError, match='process_priority'):
+        run_through_ros(e, str(tmp_path / 'bad'), process_priority=100)
 
 
 @pytest.mark.parametrize('layout', ['shared', 'isolated'])

@@ -62,6 +62,12 @@ class CommandMuxNode(Node):
         profile = declare_checked(self, 'qos_profile', 'realtime', 'QoS of input and output '
                                   '(realtime: keep-last, never blocks; lockstep: lossless)',
                                   read_only=True, choices=list(qos.PROFILES))
+        wait = declare_checked(
+            self, 'wait_for_subscribers', 0, 'hold group commands until the output has '
+            'matched this many subscriptions (the simulator or robot, a recorder): an '
+            'array sent before the writer knows a reader never reaches it; lockstep holds '
+            'every one, realtime the newest (0: never hold)', minimum=0, maximum=1000,
+            read_only=True)
         period = declare_checked(self, 'diagnostics_period', 1.0, '/diagnostics period '
                                  '(0: none) [s]', minimum=0.0, maximum=60.0, read_only=True)
         self.joints = [j for j in joints if j]
@@ -81,7 +87,7 @@ class CommandMuxNode(Node):
         self.watchdog_trips = 0
         self._reported = ([0] * self._n, 0)
         self._pub = GuardedPublisher(self, self.create_publisher(
-            Float64MultiArray, output_topic, qos.data(profile)), profile == 'lockstep')
+            Float64MultiArray, output_topic, qos.data(profile)), profile == 'lockstep', wait)
         self.create_subscription(JointCommand, input_topic, self._on_command,
                                  qos.fan_in(profile), raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)

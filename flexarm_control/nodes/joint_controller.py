@@ -86,6 +86,7 @@ class JointControllerNode(LifecycleNode):
         self.faults_reported = 0
         self.active = False
         self._interfaces = []  # what configure created and cleanup destroys
+        self._output = None
         self._reset_run_state()
         if not self._parameter_overrides:
             self.get_logger().warning(
@@ -161,6 +162,15 @@ class JointControllerNode(LifecycleNode):
             'JointCommand, stamped), float64_multi_array or float64 (a ros2_control '
             'forward/group effort controller; latest-only, see docs/integration.md)',
             read_only=True, choices=list(COMMAND_INTERFACES))
+        self.wait_for_subscribers = declare_checked(
+            self, 'wait_for_subscribers', 0, 'hold commands until the command topic has '
+            'matched this many subscriptions (the simulator or mux, the recorder): a '
+            'command sent before its writer knows a reader never reaches it; lockstep '
+            'holds every one, realtime the newest (0: never hold)', minimum=0,
+            maximum=1000, read_only=True)
+        self.wait_for_state_subscribers = declare_checked(
+            self, 'wait_for_state_subscribers', 0, 'the same for ~/controller_state (a '
+            'recorder that expects every state)', minimum=0, maximum=1000, read_only=True)
         self._torque = {
             'source': declare_checked(
                 self, 'torque_source', 'coupling_torque', 'where a law that needs the '
@@ -277,10 +287,11 @@ class JointControllerNode(LifecycleNode):
         profile = qos.data(self.qos_profile)
         lossless = self.qos_profile == 'lockstep'
         self._output = CommandOutput(self, self.command_interface, self._topics['command'],
-                                     self.joint_name, profile, lossless)
+                                     self.joint_name, profile, lossless,
+                                     self.wait_for_subscribers)
         self._state_pub = GuardedPublisher(
             self, self.create_publisher(ControllerState, '~/controller_state', profile),
-            lossless)
+            lossless, self.wait_for_state_subscribers if self.publish_state else 0)
         self._js_decoder = JointStateDecoder()
         self._now = stamp_clock(self)
         subs = [self.create_subscription(JointState, self._topics['joint_states'],
@@ -312,6 +323,9 @@ class JointControllerNode(LifecycleNode):
             [('timer', self._diagnostics._timer)] if self._diagnostics._timer else [])
 
     def _destroy_interfaces(self):
+        if self._output is not None:
+            self._output.publisher.destroy_gate()
+            self._state_pub.destroy_gate()
         for kind, entity in self._interfaces:
             getattr(self, f'destroy_{kind}')(entity)
         self._interfaces = []

@@ -45,10 +45,14 @@ class CommandOutput:
         Of the publisher.
     lossless : bool
         Retry a refused sample (lockstep) instead of dropping it.
+    wait_for_subscribers : int
+        Hold commands until the topic has matched this many subscriptions (see
+        :class:`~flexarm_control.ros_interface.publishing.GuardedPublisher`).
 
     """
 
-    def __init__(self, node, interface, topic, joint_name, qos_profile, lossless):
+    def __init__(self, node, interface, topic, joint_name, qos_profile, lossless,
+                 wait_for_subscribers=0):
         if interface not in COMMAND_INTERFACES:
             raise ValueError(f'command_interface must be one of '
                              f'{", ".join(COMMAND_INTERFACES)} (got {interface!r})')
@@ -62,7 +66,8 @@ class CommandOutput:
         else:
             from std_msgs.msg import Float64 as msg_type
         self.publisher = GuardedPublisher(
-            node, node.create_publisher(msg_type, self.topic, qos_profile), lossless)
+            node, node.create_publisher(msg_type, self.topic, qos_profile), lossless,
+            wait_for_subscribers)
         self.last = None  # the last bytes sent (a re-sent sample is answered with them)
 
     def encode(self, effort, stamp, measurement_stamp):
@@ -82,7 +87,3 @@ class CommandOutput:
     def resend(self):
         """Send the last command again (the same sample was measured twice)."""
         return self.last is not None and self.publisher.publish(self.last)
-
-    def destroy(self, node):
-        """Destroy the publisher (lifecycle clean-up)."""
-        node.destroy_publisher(self.publisher.publisher)

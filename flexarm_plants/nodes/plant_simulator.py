@@ -255,6 +255,10 @@ class PlantSimulatorNode(Node):
             self, 'wait_for_truth_subscribers', 0, 'start only when ~/true_state (and '
             '/coupling_torque) have this many subscribers (the recorder)', minimum=0,
             maximum=1000)
+        self.wait_for_command_publishers = declare_checked(
+            self, 'wait_for_command_publishers', 0, 'start only when the command input has '
+            'matched this many publishers in all (the controllers, or the mux): a command '
+            'sent before its reader matched is lost', minimum=0, maximum=1000)
         self.start_delay = declare_checked(
             self, 'start_delay', 0.0, 'wall time to wait after the subscribers are there, '
             'so that every endpoint has matched [s]', minimum=0.0, maximum=60.0)
@@ -420,9 +424,12 @@ class PlantSimulatorNode(Node):
     def _subscribe_commands(self, interface, topic, group_joints):
         profile = qos.fan_in(self.mode)
         per_joint = '{joint}' in topic
+        self._command_subscriptions = []  # _ready counts their publishers
+
+        def subscribe_command(*args, **kwargs):
+            self._command_subscriptions.append(self.create_subscription(*args, **kwargs))
         if interface == 'joint_command':
-            self.create_subscription(JointCommand, topic, self._on_command, profile,
-                                     raw=True)
+            subscribe_command(JointCommand, topic, self._on_command, profile, raw=True)
             return
         if interface == 'float64' and not per_joint:
             raise ParameterError('parameter command_topic must contain {joint} for '
@@ -431,7 +438,7 @@ class PlantSimulatorNode(Node):
             msg_type = Float64 if interface == 'float64' else Float64MultiArray
             decode = decode_float64 if interface == 'float64' else decode_float64_multi_array
             for i, joint in enumerate(self.joint_names):
-                self.create_subscription(
+                subscribe_command(
                     msg_type, topic.replace('{joint}', joint),
                     lambda data, i=i: self._on_unstamped(data, decode, [i]), profile,
                     raw=True)
@@ -442,7 +449,7 @@ class PlantSimulatorNode(Node):
             raise ParameterError(f'parameter command_joints must name plant joints, each '
                                  f'once (got {names}; the plant has {self.joint_names})')
         order = [self._index[j] for j in names]
-        self.create_subscription(
+        subscribe_command(
             Float64MultiArray, topic,
             lambda data: self._on_unstamped(data, decode_float64_multi_array, order),
             profile, raw=True)
@@ -541,6 +548,9 @@ class PlantSimulatorNode(Node):
             if pub is not None and \
                     pub.get_subscription_count() < self.wait_for_truth_subscribers:
                 return False
+        if sum(sub.get_publisher_count() for sub in self._command_subscriptions) < \
+                self.wait_for_command_publishers:
+            return False
         now = time.monotonic()
         if self._ready_since is None:
             self._ready_since = now
