@@ -16,7 +16,7 @@ The goals of issue 10 for the idle machine, shared layout, 60 s: p99 < 1 ms, mis
 realtime_factor >= 0.999; each run states its layout.
 
 Usage: ``python benchmarks/realtime_latency.py --seconds 60 [--layouts shared isolated]
-[--json F] [--priority 0] [--delay 0]``
+[--json F] [--priority 0] [--process-priority 0] [--delay 0]``
 """
 
 import argparse
@@ -29,7 +29,7 @@ import numpy as np
 LAYOUTS = ('shared', 'controllers', 'isolated')
 
 
-def run(layout, seconds, domain_id, priority, delay):
+def run(layout, seconds, domain_id, priority, delay, process_priority=0):
     """Run once; return the figures of one layout."""
     from flexarm_control.experiments import flywheel
     from flexarm_control.experiments.ros_run import (
@@ -40,7 +40,8 @@ def run(layout, seconds, domain_id, priority, delay):
     out = tempfile.mkdtemp(prefix=f'flexarm-realtime-{layout}-')
     run_through_ros(e, out, domain_id=domain_id, verbose=False, mode='realtime',
                     layout=layout, controller_state=False, command_delay_samples=delay,
-                    realtime_options={'realtime_priority': priority})
+                    realtime_options={'realtime_priority': priority},
+                    process_priority=process_priority)
     s = simulator_summary(out)
     _, answered, _ = read_schedule(f'{out}/logs/{SCHEDULE_FILE}')
     wanted = np.broadcast_to(np.arange(answered.shape[0])[:, None] - delay, answered.shape)
@@ -52,7 +53,8 @@ def run(layout, seconds, domain_id, priority, delay):
             'missed_fraction': float(missed.sum() / max(due.sum(), 1)),
             'samples': s['samples'], 'realtime_factor': s.get('realtime_factor'),
             'late_wakeups': s.get('late_wakeups'), 'command_delay_samples': delay,
-            'realtime_priority': priority, 'output': out}
+            'realtime_priority': priority, 'process_priority': process_priority,
+            'output': out}
 
 
 def main():
@@ -62,6 +64,9 @@ def main():
                         choices=LAYOUTS)
     parser.add_argument('--priority', type=int, default=0,
                         help='SCHED_FIFO priority of the stepping thread (0: none)')
+    parser.add_argument('--process-priority', type=int, default=0,
+                        help='SCHED_FIFO priority of every node process but the '
+                             "recorder's, set before they start (0: none)")
     parser.add_argument('--delay', type=int, default=0, help='command_delay_samples')
     add_json_option(parser)
     args = parser.parse_args()
@@ -70,7 +75,8 @@ def main():
     results = []
     for layout in args.layouts:
         print(f'real time, layout {layout}, {args.seconds:.0f} s ...', flush=True)
-        results.append(run(layout, args.seconds, domain, args.priority, args.delay))
+        results.append(run(layout, args.seconds, domain, args.priority, args.delay,
+                           args.process_priority))
     print()
     print_table(('layout', 'samples', 'latency p50 / p99 / max (ms)', 'missed',
                  'realtime factor'),

@@ -110,14 +110,19 @@ def cmd_run(args):
                   f'{args.delay} samples')
             recording = run_plain_loop(experiment, command_delay_samples=args.delay)
         else:
+            via = '' if args.command_path == 'direct' else f', commands via {args.command_path}'
             print(f'{experiment.name}: simulator + one controller node per joint + '
                   f'recorder ({args.mode}, layout {args.layout}, command delay '
-                  f'{args.delay} samples); output in {output}')
+                  f'{args.delay} samples{via}); output in {output}')
             bag = run_through_ros(experiment, output, storage=args.storage,
                                   domain_id=args.domain_id, timeout=args.timeout,
                                   mode=args.mode, layout=args.layout,
                                   command_delay_samples=args.delay,
-                                  overwrite=args.overwrite)
+                                  command_path=args.command_path,
+                                  overwrite=args.overwrite,
+                                  process_priority=args.priority,
+                                  realtime_options={'realtime_priority': args.priority + 1}
+                                  if args.priority else None)
             print(f'bag: {bag}')
             recording = read_recording(bag)
         result = study.evaluate(experiment, recording)
@@ -375,7 +380,7 @@ def _add_replay_commands(sub):
 
 def build_parser():
     from flexarm_control.experiments import STUDIES
-    from flexarm_control.experiments.ros_run import LAYOUTS
+    from flexarm_control.experiments.ros_run import COMMAND_PATHS, LAYOUTS
     parser = argparse.ArgumentParser(
         prog='flexarm', description=__doc__.split('\n\n')[0],
         epilog='`flexarm list` prints the experiment names.')
@@ -402,6 +407,16 @@ def build_parser():
     run.add_argument('--delay', type=int, default=0, metavar='SAMPLES',
                      help='computation delay: the command answering sample k acts from '
                      'k+SAMPLES (0: ideal lockstep; 1: a digital rig)')
+    run.add_argument('--command-path', choices=COMMAND_PATHS, default='direct',
+                     help='how the commands reach the simulator: direct (flexarm_msgs/'
+                     'JointCommand, stamped), mux (through command_mux as one '
+                     'Float64MultiArray, as to a ros2_control JointGroupEffortController), '
+                     'float64_multi_array or float64 (per joint, unstamped, as to forward '
+                     'command controllers)')
+    run.add_argument('--priority', type=_fifo_priority, default=0, metavar='P',
+                     help='start the node processes (all but the recorder\'s) under SCHED_FIFO '
+                     'priority P (1..98, as chrt -f; the stepping thread gets P+1), what '
+                     'real time on a loaded machine needs; 0: default scheduler')
     run.add_argument('--stop-after', type=_positive_seconds, metavar='SECONDS',
                      help='end after this many simulated seconds (a shorter check of the '
                      'same experiment; metrics then cover that part only)')
@@ -485,7 +500,23 @@ def _positive_seconds(text):
     return value
 
 
+def _fifo_priority(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 98:
+        raise argparse.ArgumentTypeError(f'must be an integer 0..98 (got {text!r})')
+    return value
+
+
+#: The stop signals this process received (a KeyboardInterrupt can be lost: one raised
+#: while the main thread runs a finalizer is printed and dropped by Python).
+_SIGNALLED = []
+
+
 def _terminate(signum, frame):
+    _SIGNALLED.append(signum)
     raise KeyboardInterrupt
 
 
@@ -498,12 +529,16 @@ def main(argv=None):
     signal.signal(signal.SIGTERM, _terminate)
     signal.signal(signal.SIGINT, _terminate)
     try:
-        return args.func(args)
+        code = args.func(args)
     except KeyboardInterrupt:
+        code = None
+    if code is None or _SIGNALLED:
+        # Interrupted, even where the exception was lost and the command went on.
         from flexarm_control.experiments.ros_run import stop_all
         stop_all()
         print('flexarm: interrupted; every node process stopped', file=sys.stderr)
         return 130
+    return code
 
 
 if __name__ == '__main__':

@@ -33,3 +33,32 @@ def test_errors_are_one_line_with_nonzero_exit(tmp_path, capsys):
     assert err.startswith('flexarm:') and '\n' not in err
     assert main(['run', 'no-such-experiment']) == 2
     assert 'valid:' in capsys.readouterr().err
+
+
+def test_a_stop_signal_whose_interrupt_was_lost_still_ends_in_130(monkeypatch, capsys):
+    # Python drops a KeyboardInterrupt raised while the main thread runs a finalizer (it
+    # prints "Exception ignored in ..."); the command then runs on to its end. The signal
+    # was still received: the exit code says so and every node process is stopped.
+    import signal
+
+    from flexarm_control import cli
+    stopped = []
+    monkeypatch.setattr('flexarm_control.experiments.ros_run.stop_all',
+                        lambda: stopped.append(True))
+    monkeypatch.setattr(cli, '_SIGNALLED', [])
+
+    def names():
+        try:
+            cli._terminate(signal.SIGINT, None)
+        except KeyboardInterrupt:
+            pass  # as Python does for an exception in a __del__
+        return ['flywheel-pid-circle-coupled']
+    monkeypatch.setattr(cli, '_experiment_names', names)
+    saved = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        assert main(['list']) == 130
+    finally:
+        signal.signal(signal.SIGINT, saved[0])
+        signal.signal(signal.SIGTERM, saved[1])
+    assert stopped == [True]
+    assert 'interrupted' in capsys.readouterr().err

@@ -5,11 +5,10 @@ import pytest
 
 from flexarm_control.evaluation.recording import read_recording
 from flexarm_control.experiments import cmm, runner
+from conftest import unique_domain_id
 from study_checks import (
     assert_registered, assert_ros_equals_plain, ros_and_plain_runs, samples_and_messages)
 
-#: This helper's ROS domains are 211..219.
-DOMAIN_ID = 211
 T = cmm.SAMPLE_TIME
 
 
@@ -21,7 +20,8 @@ def short_experiment():
 
 @pytest.fixture(scope='module')
 def ros_run(tmp_path_factory):
-    return ros_and_plain_runs(short_experiment(), tmp_path_factory.mktemp('cmm'), DOMAIN_ID)
+    return ros_and_plain_runs(short_experiment(), tmp_path_factory.mktemp('cmm'),
+                              unique_domain_id())
 
 
 def test_study_is_registered():

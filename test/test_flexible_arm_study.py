@@ -7,11 +7,9 @@ import pytest
 from flexarm_control.evaluation.recording import read_recording
 from flexarm_control.experiments import flexible_arm, runner
 from flexarm_plants.flexible_arm import ENCODER_STEP
+from conftest import unique_domain_id
 from study_checks import (
     assert_registered, assert_ros_equals_plain, ros_and_plain_runs, samples_and_messages)
-
-#: This helper's ROS domains are 201..209; the study runs use 201/202.
-DOMAIN_ID = 205
 
 
 def short_experiment():
@@ -23,7 +21,8 @@ def short_experiment():
 
 @pytest.fixture(scope='module')
 def ros_run(tmp_path_factory):
-    return ros_and_plain_runs(short_experiment(), tmp_path_factory.mktemp('arm'), DOMAIN_ID)
+    return ros_and_plain_runs(short_experiment(), tmp_path_factory.mktemp('arm'),
+                              unique_domain_id())
 
 
 def test_study_is_registered():

@@ -172,3 +172,27 @@ def test_results_json_record_where_they_came_from(tmp_path):
     saved = tmp_path / 'saved.json'
     assert cli.main(['evaluate', str(bag), '--save-results', str(saved)]) == 0
     assert json.loads(saved.read_text())['provenance']['numpy_simd'] == simd
+
+
+@pytest.mark.parametrize('value', ['-1', '99', 'high'])
+def test_a_priority_out_of_range_is_refused_naming_the_flag(value, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(['run', EXPERIMENT, '--priority', value])
+    assert exit_info.value.code == 2
+    assert '--priority' in capsys.readouterr().err
+
+
+def test_flexarm_run_drives_the_plant_through_the_command_mux(tmp_path, capsys):
+    # The ros2_control path from the command line: the bag holds the group commands, and
+    # the lockstep samples are the plain loop's.
+    from flexarm_control.evaluation.recording import count_messages
+    out = tmp_path / 'mux'
+    assert cli.main(['run', EXPERIMENT, '--command-path', 'mux', '--layout', 'shared',
+                     '--stop-after', '0.2', '--domain-id', str(unique_domain_id()),
+                     '--output', str(out)]) == 0
+    assert 'commands via mux' in capsys.readouterr().out
+    bag = str(out / 'bag')
+    assert count_messages(bag)['/effort_controller/commands'] == 201
+    ros, plain = read_recording(bag), run_plain_loop(_short(0.2))
+    assert ros.samples == plain.samples == 201
+    assert_allclose(ros.position, plain.position, rtol=0, atol=LOCKSTEP_ATOL)

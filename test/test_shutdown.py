@@ -111,7 +111,7 @@ def test_flexarm_run_leaves_no_node_process_behind(tmp_path, sig):
             assert proc.poll() is None, proc.stdout.read()
             time.sleep(0.1)
         proc.send_signal(sig)
-        proc.wait(timeout=120)
+        output = proc.communicate(timeout=120)[0]
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -122,7 +122,7 @@ def test_flexarm_run_leaves_no_node_process_behind(tmp_path, sig):
         time.sleep(0.1)
     assert _processes_mentioning(str(out)) == []
     if sig != signal.SIGKILL:
-        assert proc.returncode == 130
+        assert proc.returncode == 130, output
 
 
 def _recovered_messages(bag, storage):
@@ -183,3 +183,28 @@ def test_killed_recorder_leaves_a_readable_bag(tmp_path, storage):
         rclpy.try_shutdown(context=context)
     reader.join(timeout=10)
     assert _recovered_messages(bag, storage) >= 0.95 * sent
+
+
+def test_a_node_whose_exit_hangs_after_a_complete_run_is_killed_and_the_run_stands(
+        tmp_path, monkeypatch, capsys):
+    # Fast DDS 2.14 can deadlock in a participant's teardown while its peers leave (the
+    # trajectory publisher, 1 run in ~40 of a loaded machine): the run's data is complete,
+    # so the process is killed with a notice and the run is not failed for it.
+    from flexarm_control.evaluation.recording import read_recording
+    from flexarm_control.experiments import flywheel, ros_run
+    from flexarm_control.experiments.runner import run_plain_loop
+    stop, interrupt = ros_run._NodeProcess.stop, ros_run._NodeProcess.interrupt
+    hanging = 'trajectory_publisher'
+
+    def hanging_stop(self, timeout=ros_run.STOP_TIMEOUT_S):
+        # SIGINT and no time to exit: as if it had not exited in time.
+        return stop(self, timeout=0.0 if self.name == hanging else timeout)
+    monkeypatch.setattr(ros_run._NodeProcess, 'stop', hanging_stop)
+    monkeypatch.setattr(ros_run._NodeProcess, 'interrupt',
+                        lambda self: None if self.name == hanging else interrupt(self))
+    e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=0.2)
+    bag = ros_run.run_through_ros(e, str(tmp_path), domain_id=unique_domain_id(),
+                                  timeout=300, verbose=False, layout='controllers',
+                                  controller_state=False)
+    assert 'trajectory_publisher did not exit' in capsys.readouterr().err
+    assert read_recording(bag).samples == run_plain_loop(e).samples

@@ -24,9 +24,13 @@ Each process is ``python -m <module>`` (a node alone) or the node container
 (:mod:`flexarm_control.nodes.node_container`), so no ``ros2`` CLI is needed; under a real
 ROS install the same nodes are ``ros2 run flexarm_control <node>`` with the same files.
 The start is a handshake: the recorder publishes (latched) ``/bag_recorder/ready`` once it
-has matched every publisher, and the simulator (``start_after``) starts only then. In lockstep
-the recorder then reports ``complete:`` once it holds every expected message; a real-time
-run ends on its duration and the recorder reports what it kept.
+has matched every publisher, and the simulator (``start_after``) starts only then, and only
+once its own command input has matched its writers (``wait_for_command_publishers``); the
+writers whose readers only they can see (the controllers' commands and states, the mux's
+group command) hold their samples until those readers have matched
+(``wait_for_subscribers``). In lockstep the recorder then reports ``complete:`` once it
+holds every expected message; a real-time run ends on its duration and the recorder
+reports what it kept.
 """
 
 import ctypes
@@ -95,6 +99,32 @@ except (OSError, AttributeError):  # not Linux
     _prctl = None
 
 
+def _start_child(fifo=None):
+    """
+    In the child before exec: die with the parent; with ``fifo`` (a sched_param), SCHED_FIFO.
+
+    The policy is set before the interpreter starts, as ``chrt -f`` does, so every thread the
+    process creates (the DDS library's receive threads among them) inherits it; a priority
+    set later by a node reaches only its own thread. A refusal is seen by the parent
+    (:func:`_fifo_refused`), not raised here. ``fifo`` is built before the fork: the child
+    makes system calls only.
+    """
+    _die_with_parent()
+    if fifo is not None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, fifo)
+        except OSError:
+            pass
+
+
+def _fifo_refused(pid):
+    """Whether process ``pid`` does not run under SCHED_FIFO (its start could not set it)."""
+    try:
+        return os.sched_getscheduler(pid) != os.SCHED_FIFO
+    except OSError:
+        return False  # already gone: its own error is reported
+
+
 def _die_with_parent():
     """
     Ask, in the child before exec, for SIGTERM when the process that started it dies.
@@ -107,7 +137,11 @@ def _die_with_parent():
         _prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
 
 
-def stop_all(timeout=10.0):
+#: How long a node process may take to exit after SIGINT before it is killed, s.
+STOP_TIMEOUT_S = 10.0
+
+
+def stop_all(timeout=STOP_TIMEOUT_S):
     """Stop every node process this process started and has not stopped yet."""
     with _LIVE_LOCK:
         procs = list(_LIVE)
@@ -120,13 +154,16 @@ def stop_all(timeout=10.0):
 class _NodeProcess:
     """One process (a node, or several in the container), its output saved to a log file."""
 
-    def __init__(self, name, cmd, env, log_dir, echo=None):
+    def __init__(self, name, cmd, env, log_dir, echo=None, priority=0):
         self.name = name
+        self.hung = False
         self.log_path = os.path.join(log_dir, f'{name}.log')
         self._log = open(self.log_path, 'w', buffering=1)  # line by line: watchable
+        fifo = os.sched_param(priority) if priority > 0 else None
         self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                     start_new_session=True, preexec_fn=_die_with_parent)
+                                     start_new_session=True,
+                                     preexec_fn=lambda: _start_child(fifo))
         with _LIVE_LOCK:
             _LIVE.add(self)
         self._thread = threading.Thread(target=self._pump, args=(echo,), daemon=True)
@@ -144,13 +181,14 @@ class _NodeProcess:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
 
-    def stop(self, timeout=10.0):
-        """SIGINT, then SIGKILL after ``timeout``; return the exit code."""
+    def stop(self, timeout=STOP_TIMEOUT_S):
+        """SIGINT, then SIGKILL after ``timeout`` (``hung`` is then True); return the exit code."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
+                self.hung = True
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait()
         self._thread.join(timeout=2.0)
@@ -327,6 +365,18 @@ def plan_run(experiment, output_dir, storage='mcap', mode='lockstep', controller
     counts = {t: n for t, _ in recorded}
     counts.update({'/joint_commands': n * len(controllers), '/reference_trajectory': 1,
                    '/flexarm/node_parameters': len(controllers)})
+    # Discovery matches the two ends of a pair each on its own, and a sample sent before
+    # both ends know each other is lost (VOLATILE). The recorder's handshake covers its own
+    # readers; the simulator's command reader must have matched its writers (the
+    # controllers, or the mux); and each command writer holds its samples until it has
+    # matched its readers (the mux once answered sample 0 into nothing after both reader
+    # gates had passed).
+    plant_parameters['wait_for_command_publishers'] = (
+        1 if command_path == 'mux' else len(controllers))
+    commands_recorded = any(t == '/joint_commands' for t, _ in recorded)
+    for p in controllers.values():
+        p['wait_for_subscribers'] = 1 + int(record and commands_recorded)
+        p['wait_for_state_subscribers'] = int(record and bool(controller_state))
     plant_parameters.update({
         'mode': mode, 'duration': (n - 1) * ts,
         'initial_position': list(initial_position(experiment, traj, plant.joint_names)),
@@ -373,6 +423,7 @@ def plan_run(experiment, output_dir, storage='mcap', mode='lockstep', controller
                 'output_topic': GROUP_COMMAND[0], 'qos_profile': mode,
                 # Lockstep waits for every joint (the simulator's own watchdog decides).
                 'timeout': 30.0 if mode == 'lockstep' else 0.005,
+                'wait_for_subscribers': 1 + int(record),  # the simulator, the recorder
                 **overrides.get(MUX, {})}))
     nodes[SIMULATOR_NODE] = ('plant_simulator', _write_params(
         os.path.join(param_dir, f'{SIMULATOR_NODE}.yaml'), SIMULATOR_NODE,
@@ -415,7 +466,7 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
                     verbose=True, mode='lockstep', controller_state=True, layout='isolated',
                     command_delay_samples=0, realtime_options=None, on_start=None,
                     command_path='direct', allow_dead=(), node_parameters=None,
-                    overwrite=False, extra_env=None):
+                    overwrite=False, extra_env=None, process_priority=0):
     """
     Run ``experiment`` through the ROS nodes; return the recorded bag's path.
 
@@ -469,6 +520,14 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
     extra_env : dict, optional
         Environment variables for every node process (a cluster task sets
         ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``).
+    process_priority : int
+        0..99: start every node process under SCHED_FIFO with this priority, as
+        ``chrt -f`` would, except the recorder's own (it keeps the default scheduler).
+        Real time on a loaded machine needs it: a priority set by a node after start-up
+        does not reach the DDS threads that deliver its messages. Give the simulator's
+        stepping thread a higher one (``realtime_options={'realtime_priority': ...}``).
+        Where the OS refuses it, a notice is printed and the run goes on with the
+        default scheduler.
 
     Raises
     ------
@@ -476,6 +535,8 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
         If a node exits with an error or the run exceeds ``timeout``.
 
     """
+    if not (isinstance(process_priority, int) and 0 <= process_priority <= 99):
+        raise ValueError(f'process_priority must be an integer 0..99 (got {process_priority!r})')
     plan = plan_run(experiment, output_dir, storage=storage, mode=mode,
                     controller_state=controller_state,
                     command_delay_samples=command_delay_samples,
@@ -507,7 +568,13 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
     by_node = {}
     try:
         for process, group, argv in process_commands(plan, layout):
-            proc = _NodeProcess(process, [sys.executable] + argv, env, log_dir, echo)
+            priority = 0 if group == [RECORDER] else process_priority
+            proc = _NodeProcess(process, [sys.executable] + argv, env, log_dir, echo,
+                                priority)
+            if priority and _fifo_refused(proc.proc.pid):
+                print(f'flexarm: SCHED_FIFO priority {priority} not permitted here; '
+                      f'{process} runs with the default scheduler', file=sys.stderr,
+                      flush=True)
             procs.append(proc)
             for name in group:
                 by_node[name] = proc
@@ -569,6 +636,15 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
                 code = p.stop()
                 if p is recorder and code not in (0, -signal.SIGINT) and p not in killed:
                     raise RunError(_recorder_lost(recorder, bag))
+                if p.hung and p is not recorder:
+                    # The run's data is complete; only this process's exit hung. Seen: Fast
+                    # DDS 2.14 deadlocking in the participant's teardown while peers leave
+                    # (rmw destroy_participant waits for a discovery callback that waits
+                    # for a lock: 1 run in ~40 of a loaded machine, docs/integration.md).
+                    print(f'flexarm: {p.name} did not exit within {STOP_TIMEOUT_S:g} s of '
+                          'SIGINT after the run was over; killed (the bag is complete)',
+                          file=sys.stderr, flush=True)
+                    continue
                 if code not in (0, -signal.SIGINT) and p not in killed:
                     raise RunError(f'{p.name} failed ({_exit_status(code)}):\n{p.tail()}')
     finally:
