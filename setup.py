@@ -18,6 +18,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/examples', glob('config/examples/*.yaml')),
+        ('share/' + package_name + '/config/cluster',
+         glob('config/cluster/*.yaml') + glob('config/cluster/*.py')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/models', glob('flexarm_plants/models/*.xml')),
     ],

@@ -4,9 +4,13 @@ Benchmark: a 64-run plain-loop sweep serially, on ``local:2`` and on a separate 
 Measured in one run, on one machine (this machine's two cores):
 
 * ``serial_s``: the 64 runs one after the other in this process (the baseline);
-* ``local_s``: the same runs as tasks on an embedded ``LocalCluster`` of 2 workers;
+* ``local_s``: the same runs as tasks on flexarm's ``local:2`` (an embedded
+  ``LocalCluster`` with ``config/cluster/dask-batch.yaml``'s settings);
+* ``local_dask_defaults_s``: the same on a ``LocalCluster`` with Dask's default settings
+  (started for its turn only), and ``batch_config_speedup`` = its time / ``local_s``;
 * ``cluster_s``: the same runs on a ``dask scheduler`` with two ``dask worker`` processes
-  started separately on 127.0.0.1, as two machines would be;
+  started separately on 127.0.0.1, as two machines would be (with the batch settings,
+  through ``DASK_CONFIG``, as ``docs/cluster.md`` tells a lab to start them);
 * ``startup_s``: the cluster start-up (the slower of the two; workers up and their
   imports done), timed apart and not in the others;
 * ``speedup`` = serial_s / min(local_s, cluster_s), ``efficiency`` = speedup / 2;
@@ -19,7 +23,9 @@ Measured in one run, on one machine (this machine's two cores):
   runs minutes apart at most (the best times of different repeats may come from different
   phases of the VM's drift), and ``efficiency_median``, their median;
 * ``identical``: every number of every run (positions, commands, metrics) equal to the
-  serial run's, in both clusters;
+  serial run's, in both clusters. As in ``flexarm sweep``, a task sends back only what
+  the client needs: here the run's numbers, taken in the worker (as the two plain
+  processes do), not its whole recording;
 * ``kill_s`` / ``kill_identical``: ``local:2`` again with one worker SIGKILLed while it
   runs a task (the nanny restarts it, the scheduler reruns the task).
 
@@ -72,6 +78,11 @@ def fingerprint(recording, evaluation):
     return np.concatenate(numbers)
 
 
+def fingerprint_in_worker(experiment, recording):
+    """Return the run's fingerprint, computed where it ran (only it travels to the client)."""
+    return fingerprint(recording, evaluate(experiment, recording))
+
+
 def run_in_turn(experiments):
     """Run the experiments one after the other here; return their fingerprints."""
     from flexarm_control.experiments.runner import run_plain_loop
@@ -86,8 +97,11 @@ def run_serial(experiments):
 
 
 def _import_runner():
-    # Imports happen once per worker process: start-up, not sweep time.
-    __import__('flexarm_control.experiments.runner')
+    # Imports happen once per process: start-up, not sweep time. One short run and its
+    # evaluation load all of them (scipy.signal alone takes ~2 s, in the evaluation).
+    from flexarm_control.experiments.runner import run_plain_loop
+    e = dataclasses.replace(sweep(1)[0], stop_after=0.05)
+    fingerprint_in_worker(e, run_plain_loop(e))
 
 
 def start_two_processes():
@@ -123,8 +137,8 @@ def _run_on(client, experiments, kill):
     from flexarm_control.experiments.execution import run_many
     out, killed = {}, []
 
-    def on_result(e, recording, evaluation):
-        out[e.name] = fingerprint(recording, evaluation)
+    def on_result(e, recording, numbers):
+        out[e.name] = numbers
         if kill and not killed:
             busy = [w for w, keys in client.processing().items() if keys]
             if busy:
@@ -133,7 +147,7 @@ def _run_on(client, experiments, kill):
                 killed.append(pid)
     t0 = time.monotonic()
     run_many(experiments, on_result, through_ros=False, cluster=client, progress=None,
-             evaluate=evaluate)
+             evaluate=fingerprint_in_worker, keep_recording=False)
     return time.monotonic() - t0, out, bool(killed)
 
 
@@ -141,11 +155,12 @@ def _warm(client):
     client.run(_import_runner)
 
 
-def start_local():
-    from distributed import Client, LocalCluster
+def start_local(batch=True):
+    """flexarm's local cluster of 2 workers (``batch=False``: with Dask's defaults)."""
+    from distributed import Client
+    from flexarm_control.cluster.engine import local_cluster
     t0 = time.monotonic()
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           host='127.0.0.1', dashboard_address='127.0.0.1:0')
+    cluster = local_cluster(2, batch=batch)
     with Client(cluster) as client:
         client.wait_for_workers(2)
         _warm(client)
@@ -177,7 +192,9 @@ def main(argv=None):
     parser.add_argument('--json', help='write the figures to this file')
     args = parser.parse_args(argv)
     experiments = sweep(args.runs)
-    times = {'serial': [], 'two_processes': [], 'local': [], 'cluster': [], 'kill': []}
+    _import_runner()  # this process's imports, before the serial run is timed
+    times = {'serial': [], 'two_processes': [], 'local': [], 'local_dask_defaults': [],
+             'cluster': [], 'kill': []}
     identical = kill_identical = True
     killed_any = False
     with tempfile.TemporaryDirectory() as folder, contextlib.ExitStack() as stack:
@@ -192,16 +209,25 @@ def main(argv=None):
             identical &= same(got, reference)
             local_s, got, _ = run_on(local_cluster, experiments)
             identical &= same(got, reference)
+            # The baseline of the batch settings: started for its turn only (idle, Dask's
+            # defaults keep a 2-worker cluster busy ~7 % of a core), start-up not timed.
+            defaults_cluster, _ = start_local(batch=False)
+            try:
+                defaults_s, got, _ = run_on(defaults_cluster, experiments)
+            finally:
+                defaults_cluster.close()
+            identical &= same(got, reference)
             cluster_s, got, _ = run_on(address, experiments)
             identical &= same(got, reference)
             kill_s, got, killed = run_on(local_cluster, experiments, kill=True)
             kill_identical &= same(got, reference)
             killed_any |= killed
             for key, value in (('serial', serial_s), ('two_processes', two_s),
-                               ('local', local_s), ('cluster', cluster_s), ('kill', kill_s)):
+                               ('local', local_s), ('local_dask_defaults', defaults_s),
+                               ('cluster', cluster_s), ('kill', kill_s)):
                 times[key].append(value)
             print(f'repeat {repeat}: serial {serial_s:.2f} s, two plain processes '
-                  f'{two_s:.2f} s, local:2 {local_s:.2f} s, '
+                  f'{two_s:.2f} s, local:2 {local_s:.2f} s (Dask defaults {defaults_s:.2f} s), '
                   f'scheduler+2 workers {cluster_s:.2f} s, one worker killed '
                   f'{kill_s:.2f} s', flush=True)
     best = {k: min(v) for k, v in times.items()}
@@ -218,12 +244,17 @@ def main(argv=None):
                'two_processes_s': best['two_processes'],
                'machine_efficiency': best['serial'] / (2.0 * best['two_processes']),
                'dask_overhead': min(best['local'], best['cluster']) / best['two_processes'],
+               'local_dask_defaults_s': best['local_dask_defaults'],
+               'batch_config_speedup': best['local_dask_defaults'] / best['local'],
                'all_s': times}
-    for key in ('serial_s', 'two_processes_s', 'local_s', 'cluster_s', 'startup_s', 'kill_s'):
+    for key in ('serial_s', 'two_processes_s', 'local_s', 'local_dask_defaults_s', 'cluster_s',
+                'startup_s', 'kill_s'):
         print(f'{key:>15}: {figures[key]:8.2f}')
     print(f'        speedup: {speedup:8.2f}  (efficiency {speedup / 2:.2f} on 2 workers; '
           f'two plain processes: {figures["machine_efficiency"]:.2f}; Dask '
           f'{figures["dask_overhead"]:.3f}x their time)')
+    print(f'  flexarm\'s batch settings (config/cluster/dask-batch.yaml): local:2 '
+          f'{figures["batch_config_speedup"]:.3f}x faster than with Dask\'s defaults')
     print(f'  per repeat: efficiency {", ".join(f"{e:.2f}" for e in per_repeat)} '
           f'(median {statistics.median(per_repeat):.2f})')
     print(f' identical: {identical}; with a worker killed: {figures["kill_identical"]}')

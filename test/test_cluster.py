@@ -63,6 +63,27 @@ def test_local_cluster_binds_loopback_with_one_thread_per_worker(local_client):
         assert worker['nthreads'] == 1
 
 
+def _worker_settings(client):
+    import dask
+    keys = ('distributed.worker.profile.enabled', 'distributed.admin.tick.interval',
+            'distributed.worker.memory.monitor-interval')
+    return client.run(lambda: tuple(dask.config.get(k) for k in keys))
+
+
+BATCH = (False, '1s', '1s')  # config/cluster/dask-batch.yaml
+
+
+def test_the_workers_run_with_the_batch_settings(local_client):
+    # No 10 ms stack sampling, no 20 ms watchdog ticks taken from the runs
+    # (docs/cluster.md); Dask's defaults are (True, '20ms', '100ms').
+    from flexarm_control.cluster.engine import batch_config
+    assert [batch_config()[k] for k in ('distributed.worker.profile.enabled',
+                                        'distributed.admin.tick.interval',
+                                        'distributed.worker.memory.monitor-interval')] \
+        == list(BATCH)
+    assert set(_worker_settings(local_client).values()) == {BATCH}
+
+
 def test_a_study_on_a_local_cluster_equals_the_serial_run(local_client, expected, tmp_path):
     result = run_study(cluster_study, str(tmp_path), through_ros=False, cluster=local_client,
                        progress=None)
@@ -127,7 +148,10 @@ def test_a_killed_worker_has_its_run_done_elsewhere_with_the_same_numbers(tmp_pa
                 killed.append(busy[0])
         failures = run_many(experiments, on_result, through_ros=False, cluster=client,
                             progress=None)
+        client.wait_for_workers(2, timeout=60)
+        settings = _worker_settings(client)  # the restarted worker's too
     assert killed, 'no worker was busy when the first run completed'
+    assert len(settings) == 2 and set(settings.values()) == {BATCH}
     assert not failures and set(got) == set(expected)
     for name in expected:
         assert_array_equal(got[name], expected[name], err_msg=name)
@@ -146,6 +170,7 @@ def test_a_study_on_a_separate_scheduler_equals_the_serial_run(
     assert address.startswith('tcp://127.0.0.1:')
     with open_client(address) as client:
         client.wait_for_workers(2, timeout=120)
+        assert set(_worker_settings(client).values()) == {BATCH}  # through DASK_CONFIG
         result = run_study(cluster_study, str(tmp_path), through_ros=False, cluster=client,
                            progress=None)
     assert {r['name']: r for r in result.rows} == expected
@@ -159,13 +184,13 @@ def test_flexarm_study_cli_refuses_a_bad_cluster_in_one_line(tmp_path, capsys):
 
 
 def test_the_bar_asks_the_scheduler_for_running_tasks_at_most_twice_a_second(capsys):
-    from flexarm_control.cluster.execution import ProgressBar
+    from flexarm_control.cluster.execution import TaskProgress
     asked = []
 
     def running():
         asked.append(1)
         return 2
-    bar = ProgressBar(50, True, 'runs')
+    bar = TaskProgress(50, True, 'runs')
     for k in range(50):  # far faster than 2 per second
         bar.update(f'run-{k}', running)
     bar.close()
@@ -173,7 +198,16 @@ def test_the_bar_asks_the_scheduler_for_running_tasks_at_most_twice_a_second(cap
     err = capsys.readouterr().err
     assert '50/50' in err and 'running=2' in err
     lines = []
-    quiet = ProgressBar(3, lines.append)  # log lines show no running count: never asked
+    quiet = TaskProgress(3, lines.append)  # log lines show no running count: never asked
     for k in range(3):
         quiet.update(f'run-{k}', running)
     assert len(asked) == 2 and lines[-1].startswith('[3/3] run-2')
+
+
+def test_a_task_error_is_taken_from_each_form_as_completed_gives():
+    from flexarm_control.cluster.execution import _task_error
+    error = ValueError('gain out of range')
+    assert _task_error((ValueError, error, None)) is error  # an erred task
+    cancelled = RuntimeError('cancelled')
+    assert _task_error(cancelled) is cancelled              # a cancelled one
+    assert 'without a result' in str(_task_error(None))

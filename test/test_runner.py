@@ -56,6 +56,23 @@ def test_overrides_reach_the_resolved_parameters():
         runner.resolved_parameters(bad)
 
 
+def test_resolved_parameters_are_the_files_current_text_and_each_call_its_own(tmp_path):
+    # The parsed files are cached by their text: a caller's change to what it got
+    # never reaches the next call, and an edited file is read again.
+    e = flywheel.make_experiment('pid', 'circle', coupled=True)
+    source = runner.config_path(e.controller_config)
+    edited = tmp_path / 'controllers.yaml'
+    edited.write_text(open(source).read())
+    e = runner.Experiment('x', e.plant_config, str(edited), e.trajectory)
+    first = runner.resolved_parameters(e)
+    kp = first['joint1_controller']['gains']['position_kp']
+    first['joint1_controller']['gains']['position_kp'] = -1.0
+    assert runner.resolved_parameters(e)['joint1_controller']['gains']['position_kp'] == kp
+    text = edited.read_text()
+    edited.write_text(text.replace('joint1_controller', 'jointA_controller', 1))
+    assert 'jointA_controller' in runner.resolved_parameters(e)
+
+
 def test_plain_loop_honours_a_gain_override():
     base = flywheel.make_experiment('pid', 'point_to_point', coupled=True, settle_time=0.1)
     soft = runner.Experiment(

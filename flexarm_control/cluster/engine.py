@@ -10,13 +10,17 @@ processes may be on other machines (``docs/cluster.md``; SLURM/PBS through dask-
 """
 
 import contextlib
+import copy
 import logging
 import os
 import re
 
-__all__ = ['ClusterError', 'parse_cluster', 'open_client', 'DEFAULT_CLUSTER']
+__all__ = ['ClusterError', 'parse_cluster', 'open_client', 'local_cluster', 'batch_config',
+           'DEFAULT_CLUSTER']
 
 DEFAULT_CLUSTER = 'local'
+#: The Dask settings of flexarm's local cluster (in ``config/cluster/``).
+BATCH_CONFIG_FILE = 'dask-batch.yaml'
 _LOCAL = re.compile(r'^local(?::(\d+))?$')
 _ADDRESS = re.compile(r'^(tcp|tls|inproc)://[^\s]+:\d+$')
 
@@ -46,6 +50,58 @@ def parse_cluster(spec):
         return 'address', spec
     raise ClusterError(f'--cluster {spec!r}: give local, local:N or tcp://HOST:PORT '
                        '(a running dask scheduler)')
+
+
+def batch_config_path():
+    """Return the path of ``config/cluster/dask-batch.yaml`` (source tree or installed)."""
+    from flexarm_control.config_files import config_path
+    return config_path(os.path.join('cluster', BATCH_CONFIG_FILE))
+
+
+def batch_config():
+    """
+    Return the Dask settings of a batch worker, as dotted keys (``dask.config.set``).
+
+    They are ``config/cluster/dask-batch.yaml``'s (the file a lab's workers load through
+    ``DASK_CONFIG``): the workers' statistical profiler off, the event-loop watchdog and
+    the memory and system monitors at 1-2 s instead of 20-500 ms (``docs/cluster.md``).
+    """
+    import yaml
+    with open(batch_config_path()) as f:
+        tree = yaml.safe_load(f)
+    flat = {}
+
+    def walk(prefix, node):
+        for key, value in node.items():
+            if isinstance(value, dict):
+                walk(f'{prefix}{key}.', value)
+            else:
+                flat[f'{prefix}{key}'] = value
+    walk('', tree)
+    return flat
+
+
+def local_cluster(workers, batch=True):
+    """
+    Start flexarm's ``LocalCluster``: ``workers`` processes of one thread, on 127.0.0.1.
+
+    ``batch``: with the settings of :func:`batch_config` (False: Dask's defaults, which
+    the dashboard's profile page needs). The caller closes it.
+    """
+    import dask
+    from distributed import LocalCluster
+    # The scheduler's HTTP endpoints (and, with bokeh installed, the dashboard) always on a
+    # free loopback port: two clusters on one machine never compete for 8787. Only CRITICAL
+    # worker logs: a worker whose heartbeat meets the scheduler closing at the end logs an
+    # ERROR traceback; a task's own error comes back with its task (run_tasks reports it).
+    with dask.config.set(batch_config() if batch else {}):
+        # The nannies get their own deep copy: they start every later worker (one that
+        # was killed) with it, after this context has put Dask's values back into the
+        # nested dicts a shallow copy would share.
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            host='127.0.0.1', dashboard_address='127.0.0.1:0',
+                            silence_logs=logging.CRITICAL,
+                            config=copy.deepcopy(dask.config.config))
 
 
 @contextlib.contextmanager
@@ -86,14 +142,7 @@ def open_client(spec=DEFAULT_CLUSTER, dashboard=False, timeout=30.0):
         finally:
             client.close()
         return
-    from distributed import LocalCluster
-    # The scheduler's HTTP endpoints (and, with bokeh installed, the dashboard) always on a
-    # free loopback port: two clusters on one machine never compete for 8787. Only CRITICAL
-    # worker logs: a worker whose heartbeat meets the scheduler closing at the end logs an
-    # ERROR traceback; a task's own error comes back with its task (run_tasks reports it).
-    cluster = LocalCluster(n_workers=value, threads_per_worker=1, processes=True,
-                           host='127.0.0.1', dashboard_address='127.0.0.1:0',
-                           silence_logs=logging.CRITICAL)
+    cluster = local_cluster(value, batch=not dashboard)
     client = Client(cluster)
     if dashboard:
         import importlib.util

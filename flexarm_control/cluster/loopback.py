@@ -19,7 +19,7 @@ __all__ = ['scheduler_and_workers']
 
 
 @contextlib.contextmanager
-def scheduler_and_workers(folder, workers=2, pythonpath=(), timeout=60.0):
+def scheduler_and_workers(folder, workers=2, pythonpath=(), timeout=60.0, batch=True):
     """
     Start ``dask scheduler`` and ``workers`` ``dask worker`` processes; stop them after.
 
@@ -33,6 +33,9 @@ def scheduler_and_workers(folder, workers=2, pythonpath=(), timeout=60.0):
         Folders put first on the processes' ``PYTHONPATH`` (modules the tasks need).
     timeout : float
         How long the scheduler may take to write its address, s.
+    batch : bool
+        Start them with ``config/cluster/dask-batch.yaml`` (``DASK_CONFIG``), as
+        ``docs/cluster.md`` tells a lab to; False: Dask's defaults.
 
     Yields
     ------
@@ -44,6 +47,9 @@ def scheduler_and_workers(folder, workers=2, pythonpath=(), timeout=60.0):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         list(pythonpath)
         + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
+    if batch:
+        from flexarm_control.cluster.engine import batch_config_path
+        env['DASK_CONFIG'] = os.path.dirname(batch_config_path())
     scheduler_file = os.path.join(os.fspath(folder), 'scheduler.json')
     quiet = {'env': env, 'stdout': subprocess.DEVNULL, 'stderr': subprocess.DEVNULL,
              'start_new_session': True}

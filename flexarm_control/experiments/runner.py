@@ -13,13 +13,14 @@ give the same samples (the lockstep tests assert it to 1e-9 for every study).
 
 from dataclasses import dataclass, field
 import copy
+import functools
 import math
-import os
 from typing import Callable, Optional
 
 import numpy as np
 import yaml
 
+from flexarm_control.config_files import config_dir, config_path  # noqa: F401 (re-exported)
 from flexarm_control.controllers import (
     InvalidMeasurement, JointMeasurement, make_controller, ReferenceSample)
 from flexarm_control.evaluation.recording import Recording
@@ -29,21 +30,6 @@ from flexarm_control.trajectories import SampledTrajectory
 from flexarm_plants.plant_interface import get_plant, params_from_dict, sample_accessors
 
 SIMULATOR_NODE = 'plant_simulator'
-
-
-def config_dir():
-    """Return the folder holding the YAML files (source tree or installed share/)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    source = os.path.normpath(os.path.join(here, '..', '..', 'config'))
-    if os.path.isdir(source):
-        return source
-    from ament_index_python.packages import get_package_share_directory
-    return os.path.join(get_package_share_directory('flexarm_control'), 'config')
-
-
-def config_path(name):
-    """Return the path of a config file given by name (relative to config/) or path."""
-    return name if os.path.isabs(name) else os.path.join(config_dir(), name)
 
 
 @dataclass(frozen=True)
@@ -136,9 +122,21 @@ def write_every_node_params(path, parameters):
     return path
 
 
-def _section(path, node):
+@functools.lru_cache(maxsize=64)
+def _parsed_sections(text):
+    # Keyed by the file's text: a study resolves the same two files for every run (their
+    # YAML parsing was 3 % of a plain flywheel study's CPU); an edited file is parsed again.
+    return node_sections(yaml.safe_load(text))
+
+
+def _node_sections(path):
+    """Return the file's ``{node: section}`` (shared: callers copy what they change)."""
     with open(path) as f:
-        doc = node_sections(yaml.safe_load(f))
+        return _parsed_sections(f.read())
+
+
+def _section(path, node):
+    doc = _node_sections(path)
     if node not in doc or 'ros__parameters' not in doc[node]:
         raise ValueError(f'{path} has no {node}: ros__parameters section')
     return copy.deepcopy(doc[node]['ros__parameters'])
@@ -164,8 +162,7 @@ def resolved_parameters(experiment):
     for name, value in experiment.plant_overrides:
         _set_dotted(plant, name, value)
     path = config_path(experiment.controller_config)
-    with open(path) as f:
-        doc = node_sections(yaml.safe_load(f))
+    doc = _node_sections(path)
     controllers = {node: copy.deepcopy(section['ros__parameters'])
                    for node, section in doc.items()}
     for node, name, value in experiment.controller_overrides:
