@@ -76,3 +76,22 @@ def test_command_line_errors_are_one_line(argv, message, capsys):
     assert delay_study.main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and err.count('\n') == 1
+
+
+def test_the_json_holds_the_rows_and_where_they_came_from(tmp_path, capsys):
+    import json
+    name = 'cmm-flexible-ptc-93.8'
+    out = tmp_path / 'delay.json'
+    assert delay_study.main(['--delays', '0', '1', '--names', name, '--json', str(out),
+                             '--cluster', 'local:1']) == 0
+    assert name in capsys.readouterr().out  # the table
+    saved = json.loads(out.read_text())
+    assert saved['delays'] == [0, 1]
+    (row,) = saved['rows']
+    assert row['values'][1] > 1.9 * row['values'][0]
+    assert saved['provenance']['numpy_simd'] and 'package_version' in saved['provenance']['code']
+
+
+def test_a_negative_delay_is_a_usage_error(capsys):
+    assert delay_study.main(['--delays', '-1']) == 2
+    assert '--delays must be >= 0' in capsys.readouterr().err

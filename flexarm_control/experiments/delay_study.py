@@ -221,8 +221,11 @@ def main(argv=None):
         with open(args.markdown, 'w') as f:
             f.write(text)
     if args.json:
+        # Where the numbers came from, as every results file of the project records it.
+        from flexarm_control.provenance import provenance
         with open(args.json, 'w') as f:
-            json.dump(rows, f, indent=1)
+            json.dump({'delays': args.delays, 'rows': rows, 'provenance': provenance()}, f,
+                      indent=1)
     return 0
 
 
