@@ -208,3 +208,36 @@ def test_a_node_whose_exit_hangs_after_a_complete_run_is_killed_and_the_run_stan
                                   controller_state=False)
     assert 'trajectory_publisher did not exit' in capsys.readouterr().err
     assert read_recording(bag).samples == run_plain_loop(e).samples
+
+
+# A node whose teardown never ends and holds the GIL meanwhile, as Fast DDS 2.14's
+# participant deadlock does (ctypes.PyDLL calls keep the GIL): nothing in Python can end it.
+_HUNG_TEARDOWN = '''
+import ctypes, sys
+import rclpy.node
+from flexarm_control.ros_interface import node_main
+
+class Finished(rclpy.node.Node):
+    def __init__(self):
+        super().__init__('hung_teardown')
+    def finished(self):
+        return True
+    def close(self):
+        print('closed', flush=True)
+    def destroy_node(self):
+        print('destroying', flush=True)
+        ctypes.PyDLL(None).sleep(120)
+
+node_main.TEARDOWN_DEADLINE_S = float(sys.argv[1])
+sys.exit(node_main.run_node(Finished, 'hung_teardown', args=[]))
+'''
+
+
+def test_a_node_whose_teardown_hangs_holding_the_gil_ends_itself_with_its_stacks():
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(unique_domain_id())}
+    # The bound is 2 s here; without it the run would outlast the 60 s timeout (120 s).
+    done = subprocess.run([sys.executable, '-c', _HUNG_TEARDOWN, '2.0'], env=env,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1, done.stderr[-2000:]
+    assert done.stdout.split() == ['closed', 'destroying']  # close() ran before the bound
+    assert 'Timeout' in done.stderr and 'in destroy_node' in done.stderr, done.stderr[-2000:]

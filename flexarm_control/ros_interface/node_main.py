@@ -34,6 +34,7 @@ those (usage), the node's own code for its errors (1 for a bad bag).
 
 import atexit
 import contextlib
+import faulthandler
 import gc
 import os
 import re
@@ -342,13 +343,44 @@ def run_nodes(node_factories, name, args=None, errors=(), error_code=USAGE_ERROR
         for node in reversed(nodes):
             close = getattr(node, 'close', None)
             if close is not None:
-                close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+                close()  # unbounded: the recorder finishes its bag whatever it takes
+            with _teardown_deadline():
+                node.destroy_node()
+        with _teardown_deadline():
+            rclpy.try_shutdown()
         if own_handlers:
             stop.ignore_further()
         _exit_without_final_collections()
     return code
+
+
+#: How long destroying a node, or the shutdown, may take before the process ends itself, s.
+TEARDOWN_DEADLINE_S = 15.0
+
+
+@contextlib.contextmanager
+def _teardown_deadline():
+    """
+    End the process (exit 1, every thread's stack on stderr) if the block never ends.
+
+    Seen with Fast DDS 2.14: ``destroy_node()`` deadlocked in the DDS participant's
+    teardown while a peer left (``docs/integration.md`` section 6). rclpy holds the GIL
+    there, so no Python code, signal handler included, runs again; faulthandler's timer is
+    a thread of its own in C. Longer than ``flexarm run``'s and ``ros2 launch``'s own
+    bounds (10 s), which then kill the process first; this ends a node under a bare
+    ``ros2 run`` that Ctrl-C could not stop. No deadline where there is no stderr file
+    descriptor to write the stacks to.
+    """
+    try:
+        faulthandler.dump_traceback_later(TEARDOWN_DEADLINE_S, exit=True,
+                                          file=sys.__stderr__)
+    except (AttributeError, OSError, ValueError):  # no stderr, or not a file descriptor
+        yield
+        return
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
 
 
 def _exit_without_final_collections():
