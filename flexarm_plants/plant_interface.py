@@ -346,6 +346,19 @@ class Plant:
         position = self.finite_values(initial_position, 'initial_position')
         self._reset(position, **initial_state)
         self._k_sample = 0
+        self._noise_streams = [v for v in vars(self).values() if isinstance(v, NoiseStream)]
+
+    def prefetch(self):
+        """
+        Draw now what the next samples' noise needs, where the caller has time to spare.
+
+        The same values in the same order as without it (:meth:`NoiseStream.prefetch`). A
+        real-time caller calls it after publishing a sample, so no sample waits for a
+        block's draw (numpy's draw lets go of the GIL, and taking it back from a busy
+        thread can cost a 1 kHz sample its deadline).
+        """
+        for stream in self._noise_streams:
+            stream.prefetch(PREFETCH_MARGIN)
 
     def finite_values(self, value, name):
         """Return ``value`` as a tuple of one finite float per joint, or raise ValueError."""
@@ -442,6 +455,10 @@ def round_half_even(x):
     return rounded if rounded != 0.0 else math.copysign(0.0, x)
 
 
+#: Draws a stream keeps in hand after :meth:`Plant.prefetch` (more than a sample takes).
+PREFETCH_MARGIN = 16
+
+
 class NoiseStream:
     """
     Standard normal draws taken ``width`` at a time, drawn from the generator in blocks.
@@ -451,7 +468,9 @@ class NoiseStream:
     without a numpy call per sample.
     """
 
-    BLOCK = 4096
+    #: Draws per refill, each refill one numpy call: 4,096 took 0.4 ms in the real-time
+    #: stepping thread (a sample late every 4,096); 256 take 24 us, at the same cost a draw.
+    BLOCK = 256
 
     def __init__(self, generator, width):
         self._rng = generator
@@ -459,11 +478,20 @@ class NoiseStream:
         self._block = []
         self._index = 0
 
+    def _draw(self):
+        shape = (self.BLOCK,) if self._width == 0 else (self.BLOCK, self._width)
+        return self._rng.standard_normal(shape).tolist()
+
+    def prefetch(self, margin):
+        """Draw the next block now if fewer than ``margin`` draws are left (same values)."""
+        if len(self._block) - self._index < margin:
+            self._block = self._block[self._index:] + self._draw()
+            self._index = 0
+
     def next(self):
         """Return the next ``width`` draws as a tuple (a float when ``width`` is 0)."""
         if self._index >= len(self._block):
-            shape = (self.BLOCK,) if self._width == 0 else (self.BLOCK, self._width)
-            self._block = self._rng.standard_normal(shape).tolist()
+            self._block = self._draw()
             self._index = 0
         value = self._block[self._index]
         self._index += 1

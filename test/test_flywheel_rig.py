@@ -278,3 +278,25 @@ def test_torque_sensor_noise_has_its_std_and_leaves_the_tacho_noise_alone():
     assert_allclose(np.mean(efforts, axis=0), 0.0, atol=0.005)
     with pytest.raises(ValueError, match='torque_noise_std'):
         FlywheelRigParams(torque_noise_std=-1.0)
+
+
+@pytest.mark.parametrize('experiment', ['flywheel-pid-circle-coupled',
+                                        'cmm-flexible-pi-3.33',
+                                        'arm-gpi-omega0.7x-coulomb'])
+def test_prefetching_the_noise_changes_no_sample(experiment):
+    # The real-time simulator draws the next noise block after a publish (Plant.prefetch)
+    # instead of inside the step: the same draws in the same order, every sample equal.
+    from flexarm_control.experiments import get_experiment
+    from flexarm_control.experiments.runner import build_plant, resolved_parameters
+    from flexarm_plants.plant_interface import NoiseStream
+    params = resolved_parameters(get_experiment(experiment))['plant_simulator']
+    plain, prefetched = build_plant(params)[0], build_plant(params)[0]
+    assert plain._noise_streams  # the plant has noise to prefetch
+    commands = np.random.default_rng(3).normal(scale=0.1, size=(3 * NoiseStream.BLOCK, 2))
+    for k, u in enumerate(commands):
+        u = list(u[:len(plain.joint_names)])
+        plain.step(u)
+        prefetched.step(u)
+        if k % 3:
+            prefetched.prefetch()
+        assert repr(prefetched.sense()) == repr(plain.sense()), k

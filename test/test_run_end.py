@@ -80,6 +80,53 @@ def test_recorder_writes_what_its_readers_hold_when_it_stops(context, tmp_path):
         assert reader.message_count == 50
 
 
+def _mcap_chunks(path):
+    """Count the Chunk records (op 0x06) of an mcap file."""
+    import struct
+    data = path.read_bytes()
+    offset, chunks = 8, 0  # after the magic
+    while offset + 9 <= len(data) - 8:
+        op, length = data[offset], struct.unpack_from('<Q', data, offset + 1)[0]
+        chunks += op == 0x06
+        offset += 9 + length
+    return chunks
+
+
+def test_recorder_closes_its_mcap_chunk_every_chunk_messages(context, tmp_path):
+    # A chunk's close indexes its messages in the recorder's executor: bounded by a count,
+    # not only by flush_period (60 s here), so the pause it makes stays short.
+    bag = tmp_path / 'bag'
+    recorder = BagRecorderNode(context=context, parameter_overrides=[
+        Parameter('bag_path', value=str(bag)), Parameter('topics', value=['/joint_states']),
+        Parameter('types', value=['sensor_msgs/msg/JointState']),
+        Parameter('flush_period', value=60.0), Parameter('chunk_messages', value=20)])
+    helper = rclpy.create_node('publisher', context=context)
+    pub = helper.create_publisher(JointState, '/joint_states', qos.LOCKSTEP_DATA)
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(recorder)
+    ex.add_node(helper)
+    try:
+        while pub.get_subscription_count() == 0:
+            ex.spin_once(timeout_sec=0.05)
+        for k in range(100):
+            msg = JointState(name=['joint1'], position=[float(k)])
+            msg.header.stamp.nanosec = k
+            pub.publish(msg)
+        deadline = time.monotonic() + 60
+        while recorder.counts['/joint_states'] < 100 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        assert recorder.counts['/joint_states'] == 100
+        recorder.close()
+    finally:
+        helper.destroy_node()
+        recorder.destroy_node()
+    (mcap,) = bag.glob('*.mcap')
+    assert _mcap_chunks(mcap) == 5  # 100 messages, 20 a chunk; the default would give 1
+    with Reader(bag) as reader:
+        stamps = [stamp for _, stamp, _ in reader.messages()]
+    assert len(stamps) == 100 and stamps == sorted(stamps)
+
+
 class _Timeline:
     """What the end of a run did, in order: signals, waits, sleeps."""
 

@@ -88,6 +88,12 @@ class BagRecorderNode(Node):
             self, 'flush_period', 0.5, 'interval at which what was recorded is made durable '
             '(mcap: the open chunk is closed and written; sqlite3: committed), so a crash '
             'loses at most this much [s]', minimum=0.05, maximum=60.0, read_only=True)
+        chunk_messages = declare_checked(
+            self, 'chunk_messages', 500, 'mcap: close the open chunk once it holds this many '
+            'messages, besides every flush_period: a close indexes its messages in the '
+            'recorder\'s executor (about 0.5 us each), so this bounds the pause it makes to '
+            'the callbacks beside it (a 1 kHz run in one process: 2,500 messages, 1.3 ms)',
+            minimum=10, maximum=10_000_000, read_only=True)
         self.idle_timeout = declare_checked(
             self, 'idle_timeout', 0.0, 'finish (close the bag and exit) once no message has '
             'come for this long after the first one; a real-time run ends so (0: record '
@@ -106,6 +112,8 @@ class BagRecorderNode(Node):
         store = flexarm_typestore()
         classes = [message_class(t) for t in types]
         self.bag_path = path
+        self._chunk_limit = chunk_messages if storage == 'mcap' else 0
+        self._in_chunk = 0
         self._writer = Writer(path, version=9, storage_plugin=STORAGES[storage])
         try:
             self._writer.open()
@@ -158,11 +166,17 @@ class BagRecorderNode(Node):
         if storage is None:
             return
         if hasattr(storage, 'close_chunk'):  # rosbags' McapWriter
-            if storage.chunk.msgs:
-                storage.close_chunk()
+            self._close_chunk()
             storage.bio.flush()
         elif hasattr(storage, 'conn'):  # rosbags' Sqlite3Writer
             storage.conn.commit()
+
+    def _close_chunk(self):
+        """mcap: close the open chunk (written to the file's buffer) if it holds messages."""
+        storage = self._writer.storage
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        self._in_chunk = 0
 
     def _check_ready(self):
         missing = [f'{topic} ({sub.get_publisher_count()}/{want})'
@@ -185,6 +199,10 @@ class BagRecorderNode(Node):
                 self._last_message = time.monotonic()
             self._writer.write(conn, self._now_ns(), data)
             self.counts[topic] += 1
+            if self._chunk_limit:
+                self._in_chunk += 1
+                if self._in_chunk >= self._chunk_limit:
+                    self._close_chunk()
             if not self._complete and self.counts[topic] >= self._expected_counts[topic]:
                 self._check_complete()
         return callback

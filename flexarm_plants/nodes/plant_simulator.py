@@ -77,6 +77,7 @@ ACK_WAIT_S = 60.0  # lockstep, no peer known dead: a lagging recorder gets its w
 # short enough that the run's processes end within a second of its end.
 DEAD_PEER_ACK_WAIT_S = 0.25
 LATENCY_RING = 4096  # samples whose publish time is kept for latency measurement
+PROGRESS_DEFER_SAMPLES = 50  # real time: how long a progress line waits for its answers
 
 
 class ScheduleLog:
@@ -87,7 +88,9 @@ class ScheduleLog:
     effort for want of a command), written in blocks so memory stays bounded.
     """
 
-    BLOCK = 1000
+    #: Rows held before a write. The real-time stepping thread writes them: a block of
+    #: 1,000 made every 1,000th sample's answer miss its deadline (1 kHz, `shared`).
+    BLOCK = 100
 
     def __init__(self, path, joint_names):
         self._file = open(path, 'w') if path else None
@@ -366,6 +369,9 @@ class PlantSimulatorNode(Node):
         self._thread = None
         self._pacer = None
         self._input_lock = threading.Lock()
+        # Real time: the sample whose progress line is due, logged once its answers are in.
+        self._progress_due = None
+        self._progress_lock = threading.Lock()
 
         data = qos.data(self.mode)
         lossless = not realtime
@@ -501,6 +507,10 @@ class PlantSimulatorNode(Node):
         if not was_alive and self.input.alive[i]:
             self.get_logger().info(f'{self.joint_names[i]}: commands again at sample '
                                    f'{self.k}; waited for again')
+        due = self._progress_due
+        if due is not None and m >= due and all(
+                n >= due for n, alive in zip(self.input.newest, self.input.alive) if alive):
+            self._log_progress_due()
         if self.mode == 'lockstep' and self._started and not self.done:
             self._advance_while_answered()
 
@@ -604,8 +614,22 @@ class PlantSimulatorNode(Node):
                 self._finish()
                 return
             self._publish_sample()
+            # After the publish (the controllers answer meanwhile): the next noise draws.
+            self.plant.prefetch()
+            # Not logged here: a log line holds this thread ~0.35 ms (console, file and
+            # /rosout), which made every 1,000th sample's answer late. The command callback
+            # logs it once that sample's answers are in, in the period's slack.
             if k % 1000 == 0:
-                self.get_logger().info(f'progress: sample {k}/{self.total_samples or "-"}')
+                self._progress_due = k
+            elif self._progress_due is not None and \
+                    k - self._progress_due >= PROGRESS_DEFER_SAMPLES:
+                self._log_progress_due()  # a joint that does not answer: log it anyway
+
+    def _log_progress_due(self):
+        with self._progress_lock:  # the command callback and this thread: once
+            due, self._progress_due = self._progress_due, None
+        if due is not None:
+            self.get_logger().info(f'progress: sample {due}/{self.total_samples or "-"}')
 
     def _log_watchdog(self, k, answered):
         """Real time: WARN when the drive watchdog starts or stops zeroing a joint."""
