@@ -210,6 +210,32 @@ def test_a_node_whose_exit_hangs_after_a_complete_run_is_killed_and_the_run_stan
     assert read_recording(bag).samples == run_plain_loop(e).samples
 
 
+def test_a_node_that_crashes_on_its_way_out_after_a_complete_run_is_reported_and_the_run_stands(
+        tmp_path, monkeypatch, capsys):
+    # Seen once under load: a controller aborted on heap corruption (glibc) in its DDS
+    # teardown after the run. The bag is complete: a notice names it, the run stands.
+    # A node that dies before the end still fails the run ("exited early", ros_run).
+    from flexarm_control.evaluation.recording import read_recording
+    from flexarm_control.experiments import flywheel, ros_run
+    from flexarm_control.experiments.runner import run_plain_loop
+    interrupt = ros_run._NodeProcess.interrupt
+    crashing = 'joint1_controller'
+
+    def crash_on_interrupt(self):
+        if self.name == crashing:
+            self.proc.send_signal(signal.SIGABRT)  # as abort() in its teardown
+        else:
+            interrupt(self)
+    monkeypatch.setattr(ros_run._NodeProcess, 'interrupt', crash_on_interrupt)
+    e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=0.2)
+    bag = ros_run.run_through_ros(e, str(tmp_path), domain_id=unique_domain_id(),
+                                  timeout=300, verbose=False, layout='isolated',
+                                  controller_state=False)
+    err = capsys.readouterr().err
+    assert 'joint1_controller crashed on its way out' in err and 'SIGABRT' in err, err
+    assert read_recording(bag).samples == run_plain_loop(e).samples
+
+
 # A node whose teardown never ends and holds the GIL meanwhile, as Fast DDS 2.14's
 # participant deadlock does (ctypes.PyDLL calls keep the GIL): nothing in Python can end it.
 _HUNG_TEARDOWN = '''

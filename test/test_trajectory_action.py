@@ -33,6 +33,7 @@ try:
     from control_msgs.msg import JointTolerance, JointTrajectoryControllerState
     from control_msgs.srv import QueryTrajectoryState
     from rclpy.action import ActionClient
+    from rosgraph_msgs.msg import Clock
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 except ImportError:
     FollowJointTrajectory = None
@@ -126,6 +127,9 @@ class Arm:
         self.states = []  # (stamp ns, feedback positions, reference positions, efforts)
         self.node.create_subscription(JointTrajectoryControllerState,
                                       '/arm_controller/controller_state', self._on_state, 100)
+        # Keep-last 1: the newest simulated time, however far the states queue lags behind.
+        self.clock_ns = None
+        self.node.create_subscription(Clock, '/clock', self._on_clock, 1)
         self.topic = self.node.create_publisher(JointTrajectory,
                                                 '/arm_controller/joint_trajectory', 10)
         self.query = self.node.create_client(QueryTrajectoryState,
@@ -139,6 +143,22 @@ class Arm:
         self.states.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
                             np.array(msg.feedback.positions), np.array(msg.reference.positions),
                             np.array(msg.output.effort)))
+
+    def _on_clock(self, msg):
+        self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+    def caught_up(self):
+        """
+        Take the states up to the simulated time /clock says now; return how many there are.
+
+        On a loaded machine this process can fall behind the states (queued, keep-last
+        100): the last one taken is then an old one. A result or a feedback is later than
+        the states queued before it, so "now" is read from /clock, which keeps no backlog.
+        """
+        assert self.spin(lambda: self.clock_ns is not None), self.logs()
+        now = self.clock_ns
+        assert self.spin(lambda: self.states[-1][0] >= now), self.logs()
+        return len(self.states)
 
     def logs(self):
         return '\n'.join(f'--- {name}\n' + ''.join(p.lines[-40:])
@@ -154,6 +174,8 @@ class Arm:
         return predicate()
 
     def position(self):
+        """Return the measured positions now (:meth:`caught_up`)."""
+        self.caught_up()
         return self.states[-1][1]
 
     def wait_samples(self, count):
@@ -247,7 +269,7 @@ def test_a_path_tolerance_the_arm_cannot_hold_aborts_and_holds(arm):
         JointTolerance(name=j, position=1e-4) for j in JOINTS])
     assert handle.accepted
     result = arm.result(handle)
-    n0 = len(arm.states)
+    n0 = arm.caught_up()
     assert result.result.error_code == FollowJointTrajectory.Result.PATH_TOLERANCE_VIOLATED
     assert result.status == 6  # ABORTED
     _assert_holds(arm, n0, target)
@@ -285,7 +307,7 @@ def test_cancel_mid_move_holds_the_arm(arm):
     assert arm.spin(cancel.done)
     result = arm.result(handle)
     assert result.status == 5  # CANCELED
-    n0 = len(arm.states)
+    n0 = arm.caught_up()
     _assert_holds(arm, n0, target)
     assert np.all(np.abs(arm.states[-1][2] - at_cancel) < HOLD_TOLERANCE)
 
@@ -318,6 +340,7 @@ def test_query_state_and_the_topic_interface(arm):
     arm.topic.publish(trajectory)
     assert arm.spin(lambda: np.abs(arm.states[-1][2] - start).max() > 1e-3), arm.logs()
     assert arm.query.wait_for_service(timeout_sec=30)
+    arm.caught_up()
     stamp = arm.states[-1][0] + 500_000_000
     request = QueryTrajectoryState.Request()
     request.time.sec, request.time.nanosec = divmod(stamp, 1_000_000_000)

@@ -139,6 +139,9 @@ def _die_with_parent():
 
 #: How long a node process may take to exit after SIGINT before it is killed, s.
 STOP_TIMEOUT_S = 10.0
+#: Exit codes of a crash (killed by the signal) that, in a node process's teardown after a
+#: complete run, are reported without failing the run (the bag holds everything by then).
+TEARDOWN_CRASHES = (-signal.SIGSEGV, -signal.SIGABRT, -signal.SIGBUS)
 
 
 def stop_all(timeout=STOP_TIMEOUT_S):
@@ -644,6 +647,14 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
                     print(f'flexarm: {p.name} did not exit within {STOP_TIMEOUT_S:g} s of '
                           'SIGINT after the run was over; killed (the bag is complete)',
                           file=sys.stderr, flush=True)
+                    continue
+                if p is not recorder and p not in killed and code in TEARDOWN_CRASHES:
+                    # The same, but the exit crashed: seen once, a controller aborting on
+                    # heap corruption (glibc's malloc check) in its teardown, under load.
+                    last = p.tail(1).strip()
+                    print(f'flexarm: {p.name} crashed on its way out after the run was over '
+                          f'({_exit_status(code)}{": " + last if last else ""}); the bag is '
+                          'complete', file=sys.stderr, flush=True)
                     continue
                 if code not in (0, -signal.SIGINT) and p not in killed:
                     raise RunError(f'{p.name} failed ({_exit_status(code)}):\n{p.tail()}')
