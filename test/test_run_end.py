@@ -8,9 +8,11 @@ is gone), the recorder writing what its readers still hold, node processes skipp
 interpreter's final collections. ``benchmarks/run_end_timing.py`` measures the times.
 """
 
+import contextlib
 import dataclasses
 import os
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -51,11 +53,18 @@ def test_node_processes_skip_the_final_collections():
     assert out.split('\n')[:2] == ['registered 1', 'frozen True'], out
 
 
-def test_recorder_writes_what_its_readers_hold_when_it_stops(context, tmp_path):
-    bag = tmp_path / 'bag'
+@contextlib.contextmanager
+def _recorder_fed(context, bag, messages, **parameters):
+    """
+    Yield (recorder, executor) once a publisher has matched it and sent ``messages`` states.
+
+    The recorder records ``/joint_states`` into ``bag`` with ``parameters``; state k has
+    position k and stamp k ns. Both nodes are destroyed after.
+    """
     recorder = BagRecorderNode(context=context, parameter_overrides=[
         Parameter('bag_path', value=str(bag)), Parameter('topics', value=['/joint_states']),
-        Parameter('types', value=['sensor_msgs/msg/JointState'])])
+        Parameter('types', value=['sensor_msgs/msg/JointState'])] + [
+        Parameter(name, value=value) for name, value in parameters.items()])
     helper = rclpy.create_node('publisher', context=context)
     pub = helper.create_publisher(JointState, '/joint_states', qos.LOCKSTEP_DATA)
     ex = SingleThreadedExecutor(context=context)
@@ -64,25 +73,30 @@ def test_recorder_writes_what_its_readers_hold_when_it_stops(context, tmp_path):
     try:
         while pub.get_subscription_count() == 0:
             ex.spin_once(timeout_sec=0.05)
-        ex.remove_node(recorder)  # from now on no callback of the recorder runs
-        for k in range(50):
+        ex.remove_node(recorder)  # its callbacks run only where the test spins them
+        for k in range(messages):
             msg = JointState(name=['joint1'], position=[float(k)])
             msg.header.stamp.nanosec = k
             pub.publish(msg)
-        # Acknowledged: every message is in the recorder's reader cache, none taken.
+        # Acknowledged: every message is in the recorder's reader cache.
         assert pub.wait_for_all_acked(Duration(seconds=60))
-        assert recorder.counts['/joint_states'] == 0
-        recorder.close()
+        yield recorder, ex
     finally:
         helper.destroy_node()
         recorder.destroy_node()
+
+
+def test_recorder_writes_what_its_readers_hold_when_it_stops(context, tmp_path):
+    bag = tmp_path / 'bag'
+    with _recorder_fed(context, bag, 50) as (recorder, _):
+        assert recorder.counts['/joint_states'] == 0  # none taken yet
+        recorder.close()
     with Reader(bag) as reader:
         assert reader.message_count == 50
 
 
 def _mcap_chunks(path):
     """Count the Chunk records (op 0x06) of an mcap file."""
-    import struct
     data = path.read_bytes()
     offset, chunks = 8, 0  # after the magic
     while offset + 9 <= len(data) - 8:
@@ -96,30 +110,14 @@ def test_recorder_closes_its_mcap_chunk_every_chunk_messages(context, tmp_path):
     # A chunk's close indexes its messages in the recorder's executor: bounded by a count,
     # not only by flush_period (60 s here), so the pause it makes stays short.
     bag = tmp_path / 'bag'
-    recorder = BagRecorderNode(context=context, parameter_overrides=[
-        Parameter('bag_path', value=str(bag)), Parameter('topics', value=['/joint_states']),
-        Parameter('types', value=['sensor_msgs/msg/JointState']),
-        Parameter('flush_period', value=60.0), Parameter('chunk_messages', value=20)])
-    helper = rclpy.create_node('publisher', context=context)
-    pub = helper.create_publisher(JointState, '/joint_states', qos.LOCKSTEP_DATA)
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(recorder)
-    ex.add_node(helper)
-    try:
-        while pub.get_subscription_count() == 0:
-            ex.spin_once(timeout_sec=0.05)
-        for k in range(100):
-            msg = JointState(name=['joint1'], position=[float(k)])
-            msg.header.stamp.nanosec = k
-            pub.publish(msg)
+    with _recorder_fed(context, bag, 100, flush_period=60.0, chunk_messages=20) as (
+            recorder, ex):
+        ex.add_node(recorder)
         deadline = time.monotonic() + 60
         while recorder.counts['/joint_states'] < 100 and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
         assert recorder.counts['/joint_states'] == 100
         recorder.close()
-    finally:
-        helper.destroy_node()
-        recorder.destroy_node()
     (mcap,) = bag.glob('*.mcap')
     assert _mcap_chunks(mcap) == 5  # 100 messages, 20 a chunk; the default would give 1
     with Reader(bag) as reader:
