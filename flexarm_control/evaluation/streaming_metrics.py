@@ -121,7 +121,7 @@ class StreamingEvaluator:
                 raise BagError(f'reference and measurement have no joint name in common '
                                f'({", ".join(ref)} vs {", ".join(meas)})')
         self.names = names
-        self._columns_of = {meas: [meas.index(n) for n in names]}
+        self._columns_of = {}  # measured names -> columns (:meth:`_columns`)
         self._ref_columns = [ref.index(n) for n in names]
         self.stats = [RunningStats() for _ in names]
         self.chattering = [CausalChattering(self.cutoff_hz) for _ in names]

@@ -219,6 +219,24 @@ def _exit_status(code):
     return f'code {code}'
 
 
+def _exit_failure(p, code):
+    """
+    Say how node process ``p``'s exit failed after a complete run; None if it did not.
+
+    The run stands either way (the bag holds everything by then). Seen: Fast DDS 2.14
+    deadlocking in the participant's teardown while peers leave (rmw destroy_participant
+    waits for a discovery callback that waits for a lock: 1 run in ~40 of a loaded
+    machine, docs/integration.md), and once a controller aborting on heap corruption
+    (glibc's malloc check) in its teardown, under load.
+    """
+    if p.hung:
+        return f'did not exit within {STOP_TIMEOUT_S:g} s of SIGINT (killed)'
+    if code in TEARDOWN_CRASHES:
+        last = p.tail(1).strip()
+        return f'crashed on its way out ({_exit_status(code)}{": " + last if last else ""})'
+    return None
+
+
 def _check_running(procs):
     """Raise RunError naming the first of ``procs`` that has exited, with its log's tail."""
     for p in procs:
@@ -639,21 +657,9 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
                 code = p.stop()
                 if p is recorder and code not in (0, -signal.SIGINT) and p not in killed:
                     raise RunError(_recorder_lost(recorder, bag))
-                if p.hung and p is not recorder:
-                    # The run's data is complete; only this process's exit hung. Seen: Fast
-                    # DDS 2.14 deadlocking in the participant's teardown while peers leave
-                    # (rmw destroy_participant waits for a discovery callback that waits
-                    # for a lock: 1 run in ~40 of a loaded machine, docs/integration.md).
-                    print(f'flexarm: {p.name} did not exit within {STOP_TIMEOUT_S:g} s of '
-                          'SIGINT after the run was over; killed (the bag is complete)',
-                          file=sys.stderr, flush=True)
-                    continue
-                if p is not recorder and p not in killed and code in TEARDOWN_CRASHES:
-                    # The same, but the exit crashed: seen once, a controller aborting on
-                    # heap corruption (glibc's malloc check) in its teardown, under load.
-                    last = p.tail(1).strip()
-                    print(f'flexarm: {p.name} crashed on its way out after the run was over '
-                          f'({_exit_status(code)}{": " + last if last else ""}); the bag is '
+                failure = None if p is recorder or p in killed else _exit_failure(p, code)
+                if failure:
+                    print(f'flexarm: {p.name} {failure} after the run was over; the bag is '
                           'complete', file=sys.stderr, flush=True)
                     continue
                 if code not in (0, -signal.SIGINT) and p not in killed:
