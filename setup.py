@@ -23,10 +23,15 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/models', glob('flexarm_plants/models/*.xml')),
     ],
-    # The plants' compiled kernels (flexarm_plants/kernels.py falls back to the same
-    # functions in Python where no C compiler built them: optional).
-    ext_modules=[Extension('flexarm_plants._kernels', ['flexarm_plants/_kernels.c'],
-                           extra_compile_args=['-O2', '-ffp-contract=off'], optional=True)],
+    # The plants' compiled kernels and the chattering filter's recursion
+    # (flexarm_plants/kernels.py and evaluation/highpass.py fall back to the same functions
+    # in Python, and to scipy.signal's, where no C compiler built them: optional).
+    ext_modules=[Extension(name, [source], extra_compile_args=['-O2', '-ffp-contract=off'],
+                           optional=True)
+                 for name, source in (
+                     ('flexarm_plants._kernels', 'flexarm_plants/_kernels.c'),
+                     ('flexarm_control.evaluation._sosfilt',
+                      'flexarm_control/evaluation/_sosfilt.c'))],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='flexarm developers',

@@ -62,12 +62,17 @@ def test_the_command_line_parser_imports_no_heavy_library():
     assert heavy_after('from flexarm_control.cli import build_parser\nbuild_parser()') == []
 
 
-def test_scoring_still_loads_what_it_needs():
-    # The lazy imports happen where they are used: a chattering index loads scipy.signal.
-    loaded = heavy_after('import numpy as np\n'
+def test_a_chattering_index_needs_no_scipy_signal():
+    # Its filter is designed and run by evaluation.highpass: every study worker paid
+    # scipy.signal's 0.9 s import before its first evaluation.
+    from flexarm_control.evaluation import highpass
+    if highpass.BACKEND != 'compiled':
+        pytest.skip('the filter extension is not built: scipy.signal runs the recursion')
+    loaded = heavy_after('import math\nimport numpy as np\n'
                          'from flexarm_control.evaluation import chattering_index\n'
-                         'chattering_index(np.sin(np.arange(500.0)), 0.001)')
-    assert 'scipy.signal' in loaded
+                         'assert math.isfinite(chattering_index(np.sin(np.arange(500.0)), '
+                         '0.001))')
+    assert 'scipy.signal' not in loaded and 'scipy.stats' not in loaded, loaded
 
 
 def test_the_evaluation_package_still_offers_every_name():

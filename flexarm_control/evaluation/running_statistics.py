@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 
-from flexarm_control.evaluation.metrics import _highpass, ErrorStats
+from flexarm_control.evaluation.highpass import butter_highpass, sosfilt
+from flexarm_control.evaluation.metrics import ErrorStats
 
 __all__ = ['RunningStats', 'CausalChattering', 'StampGaps']
 
@@ -127,8 +128,7 @@ class CausalChattering:
             k += 1
         if k < n:
             # sosfilt runs the same recursion as _filter, in C, from the state kept.
-            from scipy.signal import sosfilt  # imported by _highpass already
-            out, state = sosfilt(self.sos, values[k:], zi=np.asarray(self.state, dtype=float))
+            out, state = sosfilt(self.sos, values[k:], self.state)
             self.state = state.tolist()
             self.count += n - k
             self.sum_abs += float(np.sum(np.abs(out)))
@@ -145,7 +145,7 @@ class CausalChattering:
             self.problem = (f'cutoff {self.cutoff_hz:g} Hz is not below Nyquist '
                             f'{nyquist:g} Hz')
             return
-        self.sos = _highpass(self.order, self.cutoff_hz, 1.0 / self.sample_time).copy()
+        self.sos = butter_highpass(self.order, self.cutoff_hz, 1.0 / self.sample_time)
         # Sections as Python floats: one sample through a scalar biquad costs ~1 us, a
         # sosfilt call per sample ~100 us.
         self._sections = [tuple(float(c) for c in row) for row in self.sos]
