@@ -48,3 +48,17 @@ def figures(rows, traces, output_dir):
     """No figures; the traces are checked by the tests instead."""
     figures.last_traces = dict(traces)
     return []
+
+
+def bars_figure(values, path):
+    """A figure job (:func:`~flexarm_control.experiments.study.draw_figures`): bars."""
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
+    fig, ax = headless_pyplot().subplots(figsize=(3, 2))
+    ax.bar(range(len(values)), values)
+    ax.set_title(f'{len(values)} bars')
+    return save_figure(fig, path, dpi=60)
+
+
+def broken_figure(path):
+    """A figure job whose data lacks a run."""
+    raise KeyError('no run flywheel-pid-circle-coupled')

@@ -19,7 +19,7 @@ from flexarm_control.cluster import ClusterError, open_client, parse_cluster, Ru
 from flexarm_control.cluster.loopback import scheduler_and_workers
 from flexarm_control.experiments import flywheel, runner
 from flexarm_control.experiments.execution import run_many
-from flexarm_control.experiments.study import load_run_result, run_study
+from flexarm_control.experiments.study import draw_figures, load_run_result, run_study
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -174,6 +174,32 @@ def test_a_study_on_a_separate_scheduler_equals_the_serial_run(
         result = run_study(cluster_study, str(tmp_path), through_ros=False, cluster=client,
                            progress=None)
     assert {r['name']: r for r in result.rows} == expected
+
+
+def test_the_workers_draw_the_same_figures_as_this_process(local_client, tmp_path):
+    jobs = [('three.png', cluster_study.bars_figure, ([1.0, 3.0, 2.0],)),
+            ('two.png', cluster_study.bars_figure, ([2.0, 1.0],))]
+    for folder in ('here', 'workers'):
+        os.makedirs(tmp_path / folder)
+    here = draw_figures(jobs, str(tmp_path / 'here'))
+    there = draw_figures(jobs, str(tmp_path / 'workers'), local_client)
+    assert [os.path.basename(p) for p in there] == ['three.png', 'two.png']
+    for a, b in zip(here, there):
+        with open(a, 'rb') as fa, open(b, 'rb') as fb:
+            data = fb.read()
+            assert data[:8] == b'\x89PNG\r\n\x1a\n' and data == fa.read()
+    # Drawn there: the workers (which run no other figure in this module) loaded pyplot.
+    assert any(local_client.run(lambda: 'matplotlib.pyplot' in __import__('sys').modules)
+               .values())
+
+
+def test_a_figure_that_fails_on_a_worker_raises_its_own_error_here(local_client, tmp_path):
+    jobs = [('bars.png', cluster_study.bars_figure, ([1.0],)),
+            ('broken.png', cluster_study.broken_figure, ())]
+    with pytest.raises(KeyError, match='no run flywheel-pid-circle-coupled'):
+        draw_figures(jobs, str(tmp_path), local_client)
+    assert (tmp_path / 'bars.png').stat().st_size > 0
+    assert not (tmp_path / 'broken.png').exists()
 
 
 def test_flexarm_study_cli_refuses_a_bad_cluster_in_one_line(tmp_path, capsys):

@@ -429,7 +429,7 @@ def write_replay_json(result, path):
 
 def plot_replay(joint_replay, path):
     """Plot the recorded and replayed commands and their difference into a PNG."""
-    from flexarm_control.evaluation.report import headless_pyplot
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
     plt = headless_pyplot()
     from flexarm_control.evaluation.metrics import seconds_since
     r = joint_replay
@@ -443,9 +443,7 @@ def plot_replay(joint_replay, path):
     bottom.plot(t, r.difference, linewidth=1.0)
     bottom.set_ylabel('replayed - recorded')
     bottom.set_xlabel('time since the first sample [s]')
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def replay_command(args):

@@ -27,7 +27,8 @@ import numpy as np
 
 from flexarm_control.experiments import runner
 from flexarm_control.experiments.study import (
-    find_row as _find, format_significant as _fmt, run_mode, StudyTables, study_runner)
+    draw_figures, find_row as _find, format_significant as _fmt, run_mode, StudyTables,
+    study_runner)
 from flexarm_control.trajectories.arm6 import (
     cartesian_circle, JOINT_NAMES, joint_out_and_back, MODEL_FILE, TOOL_SITE, TRAJECTORIES)
 
@@ -268,32 +269,27 @@ def tables(rows, run):
                                                  'runs': rows}, csv_rows=rows, json_indent=1)
 
 
-def figures(rows, traces, output_dir):
-    """Write the study's PNG figures; return their paths."""
-    from flexarm_control.evaluation.report import headless_pyplot
-    plt = headless_pyplot()
-    paths = []
-    laws = [law for law in LAWS if any(key[0] == law for key in traces)]
-    for trajectory in TRAJECTORIES:
-        runs = [(law, traces[(law, trajectory)]) for law in laws if (law, trajectory) in traces]
-        if not runs:
-            continue
-        fig, axes = plt.subplots(3, 2, figsize=(10, 7.5), sharex=True)
-        for j, ax in enumerate(axes.T.reshape(-1)):
-            for law, data in runs:
-                ax.plot(data['t'][:len(data['joint_error'])], 1e3 * data['joint_error'][:, j],
-                        lw=0.7, label=LAW_TITLES[law])
-            ax.set_ylabel(f'joint{j + 1} error [mrad]')
-            ax.grid(True, alpha=0.3)
-        axes[0, 0].legend(fontsize=8)
-        for ax in axes[-1]:
-            ax.set_xlabel('time [s]')
-        fig.suptitle(f'arm6, {trajectory} reference: joint errors')
-        fig.tight_layout()
-        paths.append(os.path.join(output_dir, f'arm6_{trajectory}_joint_errors.png'))
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
-    fig, axes = plt.subplots(2, 2, figsize=(10, 6))
+def joint_error_figure(trajectory, runs, path):
+    """Write the six joint errors of each law's run on one reference, PNG."""
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
+    fig, axes = headless_pyplot().subplots(3, 2, figsize=(10, 7.5), sharex=True)
+    for j, ax in enumerate(axes.T.reshape(-1)):
+        for law, data in runs:
+            ax.plot(data['t'][:len(data['joint_error'])], 1e3 * data['joint_error'][:, j],
+                    lw=0.7, label=LAW_TITLES[law])
+        ax.set_ylabel(f'joint{j + 1} error [mrad]')
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel('time [s]')
+    fig.suptitle(f'arm6, {trajectory} reference: joint errors')
+    return save_figure(fig, path, dpi=110)
+
+
+def tool_figure(laws, traces, path):
+    """Write the tool error and the joint-2 torque of each law on both references, PNG."""
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
+    fig, axes = headless_pyplot().subplots(2, 2, figsize=(10, 6))
     for col, trajectory in enumerate(TRAJECTORIES):
         for law in laws:
             data = traces.get((law, trajectory))
@@ -309,11 +305,25 @@ def figures(rows, traces, output_dir):
         for ax in axes[:, col]:
             ax.grid(True, alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    fig.tight_layout()
-    paths.append(os.path.join(output_dir, 'arm6_tool_error_and_torque.png'))
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    return paths
+    return save_figure(fig, path, dpi=110)
+
+
+def figure_jobs(rows, traces):
+    """Return the study's figures as ``(file name, function, args)`` jobs."""
+    laws = [law for law in LAWS if any(key[0] == law for key in traces)]
+    jobs = []
+    for trajectory in TRAJECTORIES:
+        runs = [(law, traces[(law, trajectory)]) for law in laws if (law, trajectory) in traces]
+        if runs:
+            jobs.append((f'arm6_{trajectory}_joint_errors.png', joint_error_figure,
+                         (trajectory, runs)))
+    jobs.append(('arm6_tool_error_and_torque.png', tool_figure, (laws, traces)))
+    return jobs
+
+
+def figures(rows, traces, output_dir):
+    """Write the study's PNG figures, the jobs of :func:`figure_jobs`; return the paths."""
+    return draw_figures(figure_jobs(rows, traces), output_dir)
 
 
 run_study = study_runner(__name__)

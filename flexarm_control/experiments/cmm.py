@@ -21,7 +21,6 @@ published values (SPEC S3) and the figures.
 
 from functools import partial
 import math
-import os
 
 import numpy as np
 
@@ -32,7 +31,8 @@ from flexarm_control.evaluation.metrics import error_statistics
 from flexarm_control.evaluation.path_error import signed_path_distance
 from flexarm_control.experiments import runner
 from flexarm_control.experiments.study import (
-    find_row as _find, format_significant as _fmt, run_mode, StudyTables, study_runner)
+    draw_figures, find_row as _find, format_significant as _fmt, run_mode, StudyTables,
+    study_runner)
 from flexarm_control.trajectories.corner import (
     corner_leg_length, corner_path, corner_trajectory, DEFAULT_DWELL)
 
@@ -356,54 +356,58 @@ def write_figures(traces, output_dir):
         The files written.
 
     """
-    from flexarm_control.evaluation.report import headless_pyplot
-    plt = headless_pyplot()
-    paths = []
+    return draw_figures(figure_jobs(None, traces), output_dir)
+
+
+def figure_jobs(rows, traces):
+    """Return ``cmm_<drive>.png`` of each drive run as ``(file name, function, args)``."""
+    return [(f'cmm_{drive}.png', drive_figure,
+             (drive, {k: v for k, v in traces.items() if k[0] == drive}))
+            for drive in DRIVES if any(k[0] == drive for k in traces)]
+
+
+def drive_figure(drive, traces, path):
+    """Write one drive's figure (the traces of :func:`write_figures`), PNG."""
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
     styles = {('pi', None): ('C0', '-'), ('ptc', None): ('C3', '-'),
               ('ptc', SATURATED_LIMIT): ('C2', '--')}
-    for drive in [d for d in DRIVES if any(k[0] == d for k in traces)]:
-        fig, axes = plt.subplots(3, len(SPEEDS_MM_S), figsize=(13, 9.5), squeeze=False)
-        for col, speed in enumerate(SPEEDS_MM_S):
-            keys = [k for k in traces if k[0] == drive and k[2] == speed]
-            if not keys:
-                continue
-            width = 1.5e3 * max(np.max(np.abs(traces[k][2])) for k in keys)
-            ax_path, ax_err, ax_u = axes[:, col]
-            for key in sorted(keys, key=str):
-                t, path, error, command = traces[key]
-                color, style = styles[(key[1], key[3])]
-                label = LAW_TITLES[key[1]] + ('' if key[3] is None else f' +-{key[3]:g} V')
-                window = (t >= -0.25) & (t <= 2.0)
-                ax_path.plot(1e3 * path[:, 0], 1e3 * path[:, 1], color=color, ls=style,
-                             lw=0.9, label=label)
-                ax_err.plot(t[window], 1e3 * error[window], color=color, ls=style, lw=0.9,
-                            label=label)
-                for j in range(2):
-                    ax_u.plot(t[window], command[window, j], color=color,
-                              ls=style if j == 0 else ':', lw=0.8,
-                              label=f'{label}, axis {j + 1}')
-            ax_path.plot([-4 * width, 0, 0], [0, 0, 4 * width], 'k', lw=0.6,
-                         label='path')
-            ax_path.set_xlim(-4 * width, width)
-            ax_path.set_ylim(-width, 4 * width)
-            ax_path.set_aspect('equal', adjustable='box')
-            ax_path.set_title(f'{drive}, {speed:g} mm/s')
-            ax_path.set_xlabel('axis 1 - corner [mm]')
-            ax_path.set_ylabel('axis 2 - corner [mm]')
-            ax_err.set_ylabel('contour error [mm] (+ inside)')
-            ax_u.set_ylabel('control effort [V]')
-            ax_u.set_xlabel('time after the corner [s]')
-            if drive == 'flexible':
-                ax_u.set_yscale('symlog', linthresh=1.0)
-            for ax in (ax_path, ax_err, ax_u):
-                ax.grid(True, alpha=0.3)
-                ax.legend(fontsize=6)
-        fig.tight_layout()
-        path = os.path.join(output_dir, f'cmm_{drive}.png')
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+    fig, axes = headless_pyplot().subplots(3, len(SPEEDS_MM_S), figsize=(13, 9.5),
+                                           squeeze=False)
+    for col, speed in enumerate(SPEEDS_MM_S):
+        keys = [k for k in traces if k[0] == drive and k[2] == speed]
+        if not keys:
+            continue
+        width = 1.5e3 * max(np.max(np.abs(traces[k][2])) for k in keys)
+        ax_path, ax_err, ax_u = axes[:, col]
+        for key in sorted(keys, key=str):
+            t, path_points, error, command = traces[key]
+            color, style = styles[(key[1], key[3])]
+            label = LAW_TITLES[key[1]] + ('' if key[3] is None else f' +-{key[3]:g} V')
+            window = (t >= -0.25) & (t <= 2.0)
+            ax_path.plot(1e3 * path_points[:, 0], 1e3 * path_points[:, 1], color=color,
+                         ls=style, lw=0.9, label=label)
+            ax_err.plot(t[window], 1e3 * error[window], color=color, ls=style, lw=0.9,
+                        label=label)
+            for j in range(2):
+                ax_u.plot(t[window], command[window, j], color=color,
+                          ls=style if j == 0 else ':', lw=0.8,
+                          label=f'{label}, axis {j + 1}')
+        ax_path.plot([-4 * width, 0, 0], [0, 0, 4 * width], 'k', lw=0.6, label='path')
+        ax_path.set_xlim(-4 * width, width)
+        ax_path.set_ylim(-width, 4 * width)
+        ax_path.set_aspect('equal', adjustable='box')
+        ax_path.set_title(f'{drive}, {speed:g} mm/s')
+        ax_path.set_xlabel('axis 1 - corner [mm]')
+        ax_path.set_ylabel('axis 2 - corner [mm]')
+        ax_err.set_ylabel('contour error [mm] (+ inside)')
+        ax_u.set_ylabel('control effort [V]')
+        ax_u.set_xlabel('time after the corner [s]')
+        if drive == 'flexible':
+            ax_u.set_yscale('symlog', linthresh=1.0)
+        for ax in (ax_path, ax_err, ax_u):
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=6)
+    return save_figure(fig, path, dpi=110)
 
 
 def trace_of(experiment, recording):
@@ -457,8 +461,8 @@ def tables(rows, run):
 
 
 def figures(rows, traces, output_dir):
-    """Write ``cmm_<drive>.png`` (:func:`write_figures`); return the paths."""
-    return write_figures(traces, output_dir)
+    """Write ``cmm_<drive>.png`` (:func:`figure_jobs`); return the paths."""
+    return draw_figures(figure_jobs(rows, traces), output_dir)
 
 
 def traces(experiment, recording, evaluation):

@@ -19,7 +19,6 @@ tables, the published design numbers next to ours, and the paper's comparison fi
 """
 
 from functools import partial
-import os
 
 import numpy as np
 
@@ -29,7 +28,8 @@ from flexarm_control.design.gpi_design import (
 from flexarm_control.evaluation.metrics import chattering_index, error_statistics
 from flexarm_control.experiments import runner
 from flexarm_control.experiments.study import (
-    find_row as _find, format_fixed as _fmt, run_mode, StudyTables, study_runner)
+    draw_figures, find_row as _find, format_fixed as _fmt, run_mode, StudyTables,
+    study_runner)
 from flexarm_control.trajectories.delayed_exponential import delayed_exponential
 
 STUDY = 'flexible-arm'
@@ -305,7 +305,7 @@ def write_comparison_figure(traces, path):
         PNG file to write.
 
     """
-    from flexarm_control.evaluation.report import headless_pyplot
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
     plt = headless_pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True)
     for law in ('gpi', 'pi', 'integral'):
@@ -328,14 +328,12 @@ def write_comparison_figure(traces, path):
         ax.legend(fontsize=8)
     axes[0].set_title('flexible arm, delayed exponential, Coulomb friction, true omega0 = '
                       'estimate')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def write_robustness_figure(traces, path):
     """Write the GPI tip error for each true omega0 (printed and stated poles), PNG."""
-    from flexarm_control.evaluation.report import headless_pyplot
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
     plt = headless_pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for ax, law in zip(axes, ('gpi', 'gpi-stated')):
@@ -350,9 +348,7 @@ def write_robustness_figure(traces, path):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     axes[-1].set_xlabel('time [s]')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def tables(rows, run):
@@ -411,15 +407,17 @@ def traces(experiment, recording, evaluation):
     return out
 
 
-def figures(rows, traces, output_dir):
-    """Write ``comparison.png`` and ``robustness.png``; return their paths."""
+def figure_jobs(rows, traces):
+    """Return ``comparison.png`` and ``robustness.png`` as ``(file name, function, args)``."""
     comparison = {key[1]: value for key, value in traces.items() if key[0] == 'comparison'}
     robustness = {key[1:]: value for key, value in traces.items() if key[0] == 'robustness'}
-    paths = [os.path.join(output_dir, 'comparison.png'),
-             os.path.join(output_dir, 'robustness.png')]
-    write_comparison_figure(comparison, paths[0])
-    write_robustness_figure(robustness, paths[1])
-    return paths
+    return [('comparison.png', write_comparison_figure, (comparison,)),
+            ('robustness.png', write_robustness_figure, (robustness,))]
+
+
+def figures(rows, traces, output_dir):
+    """Write ``comparison.png`` and ``robustness.png``; return their paths."""
+    return draw_figures(figure_jobs(rows, traces), output_dir)
 
 
 run_study = study_runner(__name__)

@@ -19,7 +19,7 @@ from flexarm_control.experiments import flywheel, friction_identification, runne
 from flexarm_control.experiments.flywheel import (  # noqa: F401 (the study interface)
     evaluate, experiments, get_experiment, write_reports)
 from flexarm_control.experiments.study import (
-    find_row as _find, format_fixed, StudyTables, study_runner)
+    draw_figures, find_row as _find, format_fixed, StudyTables, study_runner)
 from flexarm_control.trajectories.flywheel_experiments import LINEAR_SWEEP_DURATIONS
 
 STUDY = flywheel.STUDY
@@ -165,43 +165,44 @@ def _sweep_row(rows, law, coupled, duration):
     return row
 
 
-def write_figures(rows, traces, laws, output_dir):
-    """Write error-vs-time per law pair, torque traces and max/RMS vs duration (PNG)."""
-    from flexarm_control.evaluation.report import headless_pyplot
-    plt = headless_pyplot()
-    paths = []
-    pairs = [p for p in (('pid', 'dic'), ('tarokh', 'ddic')) if all(x in traces for x in p)]
-    if pairs:
-        fig, axes = plt.subplots(len(pairs), 1, figsize=(8, 3 * len(pairs)), squeeze=False)
-        for ax, pair in zip(axes[:, 0], pairs):
-            for law in pair:
-                t, err, _ = traces[law]
-                ax.plot(t, err, lw=0.8, label=LAW_TITLES[law])
-            ax.set_ylabel('path error [mm]')
-            ax.grid(True, alpha=0.3)
-            ax.legend()
-        axes[-1, 0].set_xlabel('time [s]')
-        axes[0, 0].set_title('circle, coupled: signed path error')
-        fig.tight_layout()
-        paths.append(os.path.join(output_dir, 'path_error_vs_time.png'))
-        fig.savefig(paths[-1], dpi=120)
-        plt.close(fig)
-    if traces:
-        fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        for law, (t, _, command) in traces.items():
-            for j in range(2):
-                axes[j].plot(t, command[:, j], lw=0.6, label=LAW_TITLES[law])
-        for j, ax in enumerate(axes):
-            ax.set_ylabel(f'joint{j + 1} torque command [N m]')
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=8)
-        axes[0].set_title('circle, coupled: torque commands')
-        axes[-1].set_xlabel('time [s]')
-        fig.tight_layout()
-        paths.append(os.path.join(output_dir, 'torque_traces.png'))
-        fig.savefig(paths[-1], dpi=120)
-        plt.close(fig)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=False)
+def path_error_figure(traces, pairs, path):
+    """Write the signed path error vs time of each law pair (circle, coupled), PNG."""
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
+    fig, axes = headless_pyplot().subplots(len(pairs), 1, figsize=(8, 3 * len(pairs)),
+                                           squeeze=False)
+    for ax, pair in zip(axes[:, 0], pairs):
+        for law in pair:
+            t, err, _ = traces[law]
+            ax.plot(t, err, lw=0.8, label=LAW_TITLES[law])
+        ax.set_ylabel('path error [mm]')
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    axes[-1, 0].set_xlabel('time [s]')
+    axes[0, 0].set_title('circle, coupled: signed path error')
+    return save_figure(fig, path, dpi=120)
+
+
+def torque_figure(traces, path):
+    """Write the torque commands of each law (circle, coupled), PNG."""
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
+    fig, axes = headless_pyplot().subplots(2, 1, figsize=(8, 6), sharex=True)
+    for law in [x for x in LAWS if x in traces]:  # not in completion order
+        t, _, command = traces[law]
+        for j in range(2):
+            axes[j].plot(t, command[:, j], lw=0.6, label=LAW_TITLES[law])
+    for j, ax in enumerate(axes):
+        ax.set_ylabel(f'joint{j + 1} torque command [N m]')
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_title('circle, coupled: torque commands')
+    axes[-1].set_xlabel('time [s]')
+    return save_figure(fig, path, dpi=120)
+
+
+def sweep_figure(rows, laws, path):
+    """Write the path max and RMS vs the linear motion's duration, PNG."""
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
+    fig, axes = headless_pyplot().subplots(1, 2, figsize=(10, 3.8), sharey=False)
     for ax, metric in zip(axes, ('path_max_mm', 'path_rms_mm')):
         for law in laws:
             for coupled, style in ((False, '--'), (True, '-')):
@@ -214,11 +215,24 @@ def write_figures(rows, traces, laws, output_dir):
         ax.set_ylabel(metric.replace('_mm', ' [mm]').replace('path_', 'path '))
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    paths.append(os.path.join(output_dir, 'sweep_vs_duration.png'))
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
-    return paths
+    return save_figure(fig, path, dpi=120)
+
+
+def figure_jobs(rows, traces):
+    """
+    Return the study's figures as ``(file name, function, args)`` jobs.
+
+    Error-vs-time per law pair, torque traces and max/RMS vs duration
+    (:func:`.study.draw_figures` draws them).
+    """
+    jobs = []
+    pairs = [p for p in (('pid', 'dic'), ('tarokh', 'ddic')) if all(x in traces for x in p)]
+    if pairs:
+        jobs.append(('path_error_vs_time.png', path_error_figure, (traces, pairs)))
+    if traces:
+        jobs.append(('torque_traces.png', torque_figure, (traces,)))
+    jobs.append(('sweep_vs_duration.png', sweep_figure, (rows, _laws(rows))))
+    return jobs
 
 
 def prepare(run, identify_friction=None):
@@ -293,8 +307,8 @@ def tables(rows, run):
 
 
 def figures(rows, traces, output_dir):
-    """Write the study's figures with :func:`write_figures`; return their paths."""
-    return write_figures(rows, traces, _laws(rows), output_dir)
+    """Write the study's figures, the jobs of :func:`figure_jobs`; return the paths."""
+    return draw_figures(figure_jobs(rows, traces), output_dir)
 
 
 run_study = study_runner(__name__)

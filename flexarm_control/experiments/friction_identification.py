@@ -115,7 +115,7 @@ def identify(recordings, directory=None):
 
 def plot_identification(result, rig_friction, path):
     """Plot measured points, the fitted model and the rig's true friction curve (PNG)."""
-    from flexarm_control.evaluation.report import headless_pyplot
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
     plt = headless_pyplot()
     fig, axes = plt.subplots(1, len(result), figsize=(5 * len(result), 3.6), squeeze=False)
     for ax, (j, (joint, (model, v, tau, _))) in zip(axes[0], enumerate(result.items())):
@@ -128,6 +128,4 @@ def plot_identification(result, rig_friction, path):
         ax.set_title(joint)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)

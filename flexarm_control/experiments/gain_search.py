@@ -204,7 +204,7 @@ def write_front(law, trials, committed, objectives, output_dir):
 
 
 def _plot(law, trials, committed, objectives, path):
-    from flexarm_control.evaluation.report import headless_pyplot
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
     plt = headless_pyplot()
     x, y = objectives[0], objectives[1] if len(objectives) > 1 else objectives[0]
     done = [t for t in trials if t.values is not None]
@@ -225,9 +225,7 @@ def _plot(law, trials, committed, objectives, path):
     ax.set_yscale('log')
     ax.set_title(f'{law}: gain search, circle coupled (no published gains)', fontsize=9)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
 
 
 def apply_front_point(law, trials, index):

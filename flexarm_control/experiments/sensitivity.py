@@ -277,7 +277,7 @@ def write_outputs(output_dir, rows, claim_rows, table, failures):
 
 def plot_map(table, path):
     """Heat map: margin of each claim (columns) per setting (rows), log colour scale."""
-    from flexarm_control.evaluation.report import headless_pyplot
+    from flexarm_control.evaluation.report import headless_pyplot, save_figure
     plt = headless_pyplot()
     from matplotlib.colors import LogNorm
     names = [r['name'] for r in table]
@@ -291,6 +291,4 @@ def plot_map(table, path):
     fig.colorbar(image, ax=ax, label='margin (> 1: the published claim holds)')
     ax.set_title('S2: published ranking vs rig effects (geometric mean over 3 references)',
                  fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)

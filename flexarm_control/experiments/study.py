@@ -15,7 +15,10 @@ defines
   (default: none);
 * ``tables(rows, run)`` -> :class:`StudyTables`: ``study.md``, ``study.json`` and
   ``runs.csv`` from the rows (sorted by name) and the :class:`StudyRun`;
-* ``figures(rows, traces, output_dir)`` -> list of paths: the PNG figures;
+* ``figures(rows, traces, output_dir)`` -> list of paths: the PNG figures; or
+  ``figure_jobs(rows, traces)`` -> list of ``(file name, function, args)``, each
+  ``function(*args, path)`` drawing one figure (:func:`draw_figures`: the study's workers
+  draw them side by side);
 
 and optionally ``prepare(context, **selection)`` (work before the runs, e.g. the flywheel
 study's friction identification; ``context`` is a :class:`StudyRun` without wall time),
@@ -243,22 +246,73 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
         failures = context.run_many(todo, on_result, evaluate=module.evaluate,
                                     ros_options=ros_options, raise_failures=False,
                                     label=f'study {getattr(module, "STUDY", "")}'.strip())
-    rows.sort(key=lambda r: r['name'])
-    with open(os.path.join(output_dir, 'failures.json'), 'w', encoding='utf-8') as f:
-        json.dump([{'name': x.name, 'error': x.error} for x in failures], f, indent=2)
-    run = StudyRun(output_dir, context.through_ros, cluster if isinstance(cluster, str)
-                   else 'client', progress, layout, runs=len(experiments),
-                   wall_s=time.monotonic() - t0)
-    if rows:
-        try:
-            write_tables(module.tables(rows, run), output_dir)
-            module.figures(rows, traces, output_dir)
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
-            if not failures:
-                raise
-            _say(progress or print, f'tables not written: they need every run ({exc}); '
-                                    'rerun the failed ones with --resume')
+        rows.sort(key=lambda r: r['name'])
+        with open(os.path.join(output_dir, 'failures.json'), 'w', encoding='utf-8') as f:
+            json.dump([{'name': x.name, 'error': x.error} for x in failures], f, indent=2)
+        run = StudyRun(output_dir, context.through_ros, cluster if isinstance(cluster, str)
+                       else 'client', progress, layout, runs=len(experiments),
+                       wall_s=time.monotonic() - t0)
+        # Inside the cluster's lifetime: its workers draw the figures.
+        if rows:
+            try:
+                write_tables(module.tables(rows, run), output_dir)
+                jobs = _hook(module, 'figure_jobs')
+                if jobs is None:
+                    module.figures(rows, traces, output_dir)
+                else:
+                    draw_figures(jobs(rows, traces), output_dir, client)
+            except (KeyError, TypeError, ValueError, IndexError) as exc:
+                if not failures:
+                    raise
+                _say(progress or print, f'tables not written: they need every run ({exc}); '
+                                        'rerun the failed ones with --resume')
     return StudyResult(rows, failures, resumed)
+
+
+def draw_figures(jobs, output_dir, client=None):
+    """
+    Draw figure jobs into ``output_dir``; return the paths.
+
+    Parameters
+    ----------
+    jobs : sequence of (str, callable, tuple)
+        ``(file name, function, args)``: ``function(*args, path)`` draws one figure into
+        ``path`` (a file name or a binary file object), e.g. with
+        :func:`~flexarm_control.evaluation.report.save_figure`.
+    output_dir : str
+        Where the files go.
+    client : distributed.Client, optional
+        With two jobs or more, the cluster's workers draw them side by side (a figure is
+        seconds of matplotlib) and send back the bytes, which are written here: the
+        workers need not see ``output_dir``. A job that fails there is drawn here again,
+        so its error is raised as it would be without a cluster.
+
+    """
+    jobs = list(jobs)
+    paths = [os.path.join(output_dir, name) for name, _, _ in jobs]
+    remote = []
+    if client is not None and len(jobs) > 1:
+        from flexarm_control.cluster import run_tasks
+
+        def write(index, data):
+            with open(paths[index], 'wb') as f:
+                f.write(data)
+            remote.append(index)
+        run_tasks([(name, figure_bytes, (function, args)) for name, function, args in jobs],
+                  write, cluster=client, progress=None, raise_failures=False,
+                  label='figures')
+    for index, (_, function, args) in enumerate(jobs):
+        if index not in remote:
+            function(*args, paths[index])
+    return paths
+
+
+def figure_bytes(function, args):
+    """Return the bytes of the file ``function(*args, file)`` draws (a figure task)."""
+    import io
+    buffer = io.BytesIO()
+    function(*args, buffer)
+    return buffer.getvalue()
 
 
 @dataclass
