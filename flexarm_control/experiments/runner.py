@@ -14,7 +14,9 @@ give the same samples (the lockstep tests assert it to 1e-9 for every study).
 from dataclasses import dataclass, field
 import copy
 import functools
+import itertools
 import math
+import operator
 from typing import Callable, Optional
 
 import numpy as np
@@ -24,8 +26,7 @@ from flexarm_control.config_files import config_dir, config_path  # noqa: F401 (
 from flexarm_control.controllers import (
     InvalidMeasurement, JointMeasurement, make_controller, ReferenceSample)
 from flexarm_control.evaluation.recording import Recording
-from flexarm_control.timing import (
-    sample_stamp, sample_time_ns, seconds_to_stamp, stamp_to_seconds)
+from flexarm_control.timing import sample_time_ns, sample_times, transported_seconds
 from flexarm_control.trajectories import SampledTrajectory
 from flexarm_plants.plant_interface import get_plant, params_from_dict, sample_accessors
 
@@ -195,7 +196,7 @@ def build_plant(plant_parameters, initial_position=None):
 
 def as_transported(trajectory):
     """Round the trajectory's times to whole ns, exactly as a JointTrajectory carries them."""
-    times = np.array([stamp_to_seconds(*seconds_to_stamp(t)) for t in trajectory.times])
+    times = transported_seconds(trajectory.times)
     return SampledTrajectory(trajectory.joint_names, times, trajectory.positions,
                              trajectory.velocities, trajectory.accelerations)
 
@@ -360,10 +361,11 @@ def run_plain_loop(experiment, progress=None, command_delay_samples=0, command_s
         schedule = delay_schedule(n, nj, delay)
     # The reference at every sample at once: sample_many is elementwise, so these are the
     # values sample(t) gives one by one; as Python floats (cheaper in the laws' scalar code).
-    times = [stamp_to_seconds(*sample_stamp(k, ts_ns)) for k in range(n)]
+    times = sample_times(n, ts_ns)
     ref_pos, ref_vel, ref_acc = traj.sample_many(times)
     references = [list(map(ReferenceSample, ref_pos[:, c].tolist(), ref_vel[:, c].tolist(),
                            ref_acc[:, c].tolist())) for c in column]
+    reference_rows = list(zip(*references))  # sample k: each joint's reference
     updates = [law.update for law in laws]
     sensed_rows, true_rows, commands, applied_rows = [], [], [], []
     plan = None if schedule is None else schedule.tolist()
@@ -372,19 +374,23 @@ def run_plain_loop(experiment, progress=None, command_delay_samples=0, command_s
     step = plant.step
     nan = math.nan
     joints = range(nj)
+    # JointMeasurement(...) through the tuple constructor: the NamedTuple's own __new__ is
+    # a Python lambda around it, a tenth of the loop's time here.
+    measurement_of, new_tuple = JointMeasurement, tuple.__new__
     for k in range(n):
         sensed = sense()
         sensed_rows.append(sensed)
         true_rows.append(true_values())
         position, velocity, effort, coupling = sensed
+        reference = reference_rows[k]
         command = []
         for j in joints:
-            measurement = JointMeasurement(
+            measurement = new_tuple(measurement_of, (
                 float(position[j]), nan if velocity is None else float(velocity[j]),
                 nan if effort is None else float(effort[j]),
-                nan if coupling is None else float(coupling[j]))
+                nan if coupling is None else float(coupling[j])))
             try:
-                command.append(updates[j](references[j][k], measurement).effort)
+                command.append(updates[j](reference[j], measurement).effort)
             except InvalidMeasurement:
                 command.append(0.0)  # as the simulator's watchdog would apply
         commands.append(command)
@@ -398,18 +404,17 @@ def run_plain_loop(experiment, progress=None, command_delay_samples=0, command_s
         step(applied)
         if progress is not None and k % 1000 == 0:
             progress(k, n)
-    rows = {name: [r[i] for r in sensed_rows] for i, name in
-            enumerate(('position', 'velocity', 'effort', 'coupling'))}
-    rows.update({name: [r[i] for r in true_rows] for i, name in
-                 enumerate(('true_position', 'true_velocity', 'true_effort'))})
+    rows = dict(zip(('position', 'velocity', 'effort', 'coupling'), zip(*sensed_rows)))
+    rows.update(zip(('true_position', 'true_velocity', 'true_effort'), zip(*true_rows)))
 
     def table(name, width=nj):
         values = rows[name]
-        missing = [v is None for v in values]
-        if all(missing):
+        missing = sum(map(operator.is_, values, itertools.repeat(None)))  # arrays: no ==
+        if missing == n:
             return None
-        if not any(missing):
-            return np.array(values, dtype=float).reshape(n, width)
+        if not missing:
+            return np.fromiter(itertools.chain.from_iterable(values), dtype=float,
+                               count=n * width).reshape(n, width)
         out = np.full((n, width), np.nan)
         for k, v in enumerate(values):
             if v is not None:
@@ -422,7 +427,7 @@ def run_plain_loop(experiment, progress=None, command_delay_samples=0, command_s
         if recorded[name] is None:
             recorded[name] = np.full((n, nj), np.nan)
     return Recording(
-        joint_names=joint_names, times=np.array(times), reference=traj, reference_start=0.0,
+        joint_names=joint_names, times=times, reference=traj, reference_start=0.0,
         truth_names=truth_names, coupling_torque=table('coupling'),
         true_position=table('true_position', nt), true_velocity=table('true_velocity', nt),
         true_effort=table('true_effort', nt), command=np.array(commands, dtype=float),
