@@ -34,6 +34,7 @@ and the figures. The helpers the tables share
 
 from dataclasses import dataclass, field
 import csv
+import functools
 import inspect
 import json
 import math
@@ -235,16 +236,19 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
             _say(progress, f'resuming: {len(resumed)} of {len(experiments)} runs have '
                            'results already')
 
-        def on_result(experiment, recording, evaluation):
-            result = {'row': row(experiment, evaluation),
-                      'traces': trace(experiment, recording, evaluation) or {}}
+        def on_result(experiment, _, result):
             save_run_result(context.runs_dir, experiment.name, result)
             rows.append(result['row'])
             traces.update(result['traces'])
 
         ros_options = dict(_hook(module, 'RUN_OPTIONS', None) or {}) if through_ros else {}
-        failures = context.run_many(todo, on_result, evaluate=module.evaluate,
+        # Each run's row and figure data are made where it ran: only they travel back, not
+        # its recording (a 4,501-sample flywheel run pickles to about 1 MB).
+        failures = context.run_many(todo, on_result,
+                                    evaluate=functools.partial(_run_result, module.evaluate,
+                                                               row, trace),
                                     ros_options=ros_options, raise_failures=False,
+                                    keep_recording=False,
                                     label=f'study {getattr(module, "STUDY", "")}'.strip())
         rows.sort(key=lambda r: r['name'])
         with open(os.path.join(output_dir, 'failures.json'), 'w', encoding='utf-8') as f:
@@ -267,6 +271,13 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
                 _say(progress or print, f'tables not written: they need every run ({exc}); '
                                         'rerun the failed ones with --resume')
     return StudyResult(rows, failures, resumed)
+
+
+def _run_result(evaluate, row, trace, experiment, recording):
+    """Return a run's table row and figure data (the study task's evaluation, in a worker)."""
+    evaluation = evaluate(experiment, recording)
+    return {'row': row(experiment, evaluation),
+            'traces': trace(experiment, recording, evaluation) or {}}
 
 
 def draw_figures(jobs, output_dir, client=None):
