@@ -14,7 +14,7 @@ Every number of every run is compared (the ``wall_s`` and ``timing`` entries are
 strings, booleans and nulls must be equal. Prints the number of values compared and the
 largest relative difference, lists the first mismatches and exits 1 if any value differs
 by more than ``rtol`` (relative, or absolute below 1e-300). The references of the three
-studies from before the speed work are in ``benchmarks/reference/``.
+studies (c9c2b9c, 2026-12-22) are in ``benchmarks/reference/``.
 """
 
 import argparse
