@@ -51,7 +51,7 @@ def figures(rows, traces, output_dir):
 
 
 def bars_figure(values, path):
-    """A figure job (:func:`~flexarm_control.experiments.study.draw_figures`): bars."""
+    """Draw bars: a figure job (:func:`~flexarm_control.experiments.study.draw_figures`)."""
     from flexarm_control.evaluation.report import headless_pyplot, save_figure
     fig, ax = headless_pyplot().subplots(figsize=(3, 2))
     ax.bar(range(len(values)), values)
@@ -60,5 +60,5 @@ def bars_figure(values, path):
 
 
 def broken_figure(path):
-    """A figure job whose data lacks a run."""
+    """Fail as a figure job whose data lacks a run does."""
     raise KeyError('no run flywheel-pid-circle-coupled')
