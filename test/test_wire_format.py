@@ -6,7 +6,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
 from flexarm_control.ros_interface import wire_format as wf
-from flexarm_msgs.msg import CouplingTorque, JointCommand
+from flexarm_msgs.msg import ControllerState, CouplingTorque, JointCommand
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -27,6 +27,50 @@ def _joint_state():
     msg.header.stamp.nanosec = RNG.randint(0, 10 ** 9 - 1)
     msg.header.frame_id = _name()
     return msg
+
+
+def _controller_state():
+    msg = ControllerState(joint_name=_name(), controller_type=_name())
+    msg.header.stamp.sec = RNG.randint(-5, 10 ** 6)
+    msg.header.stamp.nanosec = RNG.randint(0, 10 ** 9 - 1)
+    msg.header.frame_id = _name()
+    msg.measurement_stamp.sec = RNG.randint(0, 10 ** 6)
+    msg.measurement_stamp.nanosec = RNG.randint(0, 10 ** 9 - 1)
+    for field in ('reference', 'reference_velocity', 'reference_acceleration', 'measured',
+                  'measured_velocity', 'error', 'effort', 'effort_unsaturated'):
+        setattr(msg, field, RNG.choice([RNG.uniform(-1e3, 1e3), 0.0, float('inf')]))
+    msg.saturated = RNG.random() < 0.5
+    n = RNG.randint(0, 4)
+    msg.internal_names = [_name() for _ in range(n)]
+    msg.internal_values = [RNG.uniform(-1, 1) for _ in range(n)]
+    msg.rejected_measurements = RNG.choice([0, 3, 2 ** 64 - 1])
+    return msg
+
+
+@pytest.mark.parametrize('trial', range(60))
+def test_controller_state_encodes_what_rclpy_decodes(trial):
+    msg = _controller_state()
+    encoder = wf.ControllerStateEncoder(msg.joint_name, msg.controller_type,
+                                        msg.header.frame_id)
+    values = (msg.reference, msg.reference_velocity, msg.reference_acceleration,
+              msg.measured, msg.measured_velocity, msg.error, msg.effort,
+              msg.effort_unsaturated)
+    for _ in range(2):  # the second one reuses the packed internal names
+        ours = encoder.encode(msg.header.stamp.sec, msg.header.stamp.nanosec,
+                              msg.measurement_stamp.sec, msg.measurement_stamp.nanosec,
+                              values, msg.saturated, tuple(msg.internal_names),
+                              msg.internal_values, msg.rejected_measurements)
+        # rclpy leaves its padding bytes unset (seen: 0x7b), so the bytes are compared by
+        # what they decode to and by their length.
+        assert deserialize_message(ours, ControllerState) == msg
+        assert len(ours) == len(serialize_message(msg))
+    other = _controller_state()  # other internals through the same encoder
+    ours = encoder.encode(0, 1, 2, 3, values, False, tuple(other.internal_names),
+                          other.internal_values, 5)
+    back = deserialize_message(ours, ControllerState)
+    assert back.internal_names == other.internal_names
+    assert list(back.internal_values) == list(other.internal_values)
+    assert (back.joint_name, back.rejected_measurements) == (msg.joint_name, 5)
 
 
 @pytest.mark.parametrize('trial', range(100))

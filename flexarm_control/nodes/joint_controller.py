@@ -41,7 +41,7 @@ from flexarm_control.controllers import (
     ReferenceSample)
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.command_outputs import COMMAND_INTERFACES, CommandOutput
-from flexarm_control.ros_interface.conversions import stamp_clock, time_msg
+from flexarm_control.ros_interface.conversions import stamp_clock
 from flexarm_control.ros_interface.diagnostics import (
     Check, DiagnosticsPublisher, ERROR, OK, Report, WARN)
 from flexarm_control.ros_interface.node_main import run_node
@@ -52,7 +52,8 @@ from flexarm_control.ros_interface.parameters import (
 from flexarm_control.ros_interface.publishing import GuardedPublisher
 from flexarm_control.ros_interface.torque_sources import (
     PAIRINGS, TORQUE_SOURCES, TorqueSource, WRENCH_AXES)
-from flexarm_control.ros_interface.wire_format import decode_or_refuse, JointStateDecoder
+from flexarm_control.ros_interface.wire_format import (
+    ControllerStateEncoder, decode_or_refuse, JointStateDecoder)
 from flexarm_control.timing import stamp_to_ns, stamp_to_seconds
 from flexarm_control.trajectories.goal import GOAL_STARTS, GoalFollower, repeated_names
 from flexarm_control.user_errors import describe_os_error
@@ -292,6 +293,7 @@ class JointControllerNode(LifecycleNode):
         self._state_pub = GuardedPublisher(
             self, self.create_publisher(ControllerState, '~/controller_state', profile),
             lossless, self.wait_for_state_subscribers if self.publish_state else 0)
+        self._state_encoder = ControllerStateEncoder(self.joint_name, self.controller_type)
         self._js_decoder = JointStateDecoder()
         self._now = stamp_clock(self)
         subs = [self.create_subscription(JointState, self._topics['joint_states'],
@@ -471,8 +473,7 @@ class JointControllerNode(LifecycleNode):
         self.answered += 1
         self.saturated += bool(out.saturated)
         if self.publish_state:
-            self._publish_state(time_msg(*now), time_msg(*measured), reference, measurement,
-                                out)
+            self._publish_state(now, measured, reference, measurement, out)
 
     def _check_measurements(self):
         """Real time: no measurement for measurement_timeout -> zero effort once."""
@@ -486,24 +487,16 @@ class JointControllerNode(LifecycleNode):
                 'sent once; waiting for measurements')
 
     def _publish_state(self, stamp, measurement_stamp, reference, measurement, out):
-        st = ControllerState()
-        st.header.stamp = stamp
-        st.joint_name = self.joint_name
-        st.controller_type = self.controller_type
-        st.measurement_stamp = measurement_stamp
-        st.reference = reference.position
-        st.reference_velocity = reference.velocity
-        st.reference_acceleration = reference.acceleration
-        st.measured = measurement.position
-        st.measured_velocity = measurement.velocity
-        st.error = reference.position - measurement.position
-        st.effort = out.effort
-        st.effort_unsaturated = out.effort_unsaturated
-        st.saturated = bool(out.saturated)
-        st.internal_names = list(out.internals)
-        st.internal_values = [float(v) for v in out.internals.values()]
-        st.rejected_measurements = self.rejected
-        self._state_pub.publish(st)
+        # As CDR bytes: building an rclpy ControllerState and converting it took 11 % of a
+        # lockstep step's CPU.
+        internals = out.internals
+        self._state_pub.publish(self._state_encoder.encode(
+            stamp[0], stamp[1], measurement_stamp[0], measurement_stamp[1],
+            (reference.position, reference.velocity, reference.acceleration,
+             measurement.position, measurement.velocity,
+             reference.position - measurement.position, out.effort, out.effort_unsaturated),
+            out.saturated, tuple(internals), [float(v) for v in internals.values()],
+            self.rejected))
 
     # -- diagnostics --------------------------------------------------------------------
     def _report(self):

@@ -221,6 +221,62 @@ class JointStateEncoder:
         return bytes(buf)
 
 
+class ControllerStateEncoder:
+    """
+    Encode one controller's flexarm_msgs/ControllerState fast, as bytes for a raw publish.
+
+    The frame id, joint name and law name are the same in every sample of a controller, so
+    the bytes up to the measurement stamp are built once; the internals' names are packed
+    once per set of names (a law reports the same ones every sample). Building the message
+    as an rclpy object and converting it cost a lockstep step 11 % of its CPU.
+    """
+
+    def __init__(self, joint_name, controller_type, frame_id=''):
+        w = _Writer()
+        w.time(0, 0)
+        w.string(frame_id)
+        w.string(joint_name)
+        w.string(controller_type)
+        self._prefix = bytes(w.buf)
+        self._names = (None, b'')
+
+    def _packed_names(self, names):
+        # Every field of a string sequence is 4-aligned, as the sequence starts: its bytes
+        # do not depend on where it starts.
+        if self._names[0] != names:
+            w = _Writer()
+            w.strings(list(names))
+            self._names = (names, bytes(w.buf[4:]))
+        return self._names[1]
+
+    def encode(self, sec, nanosec, measurement_sec, measurement_nanosec, values, saturated,
+               internal_names, internal_values, rejected_measurements):
+        """
+        Return the CDR bytes of one sample.
+
+        ``values``: the eight float64 fields from ``reference`` to ``effort_unsaturated``, in
+        the message's order; ``internal_names`` a tuple of str, ``internal_values`` floats.
+        """
+        buf = bytearray(self._prefix)
+        struct.pack_into('<iI', buf, 4, sec, nanosec)
+        pad = -(len(buf) - 4) % 4
+        buf += b'\x00' * pad + struct.pack('<iI', measurement_sec, measurement_nanosec)
+        pad = -(len(buf) - 4) % 8
+        buf += b'\x00' * pad + struct.pack('<8d?', *values, bool(saturated))
+        pad = -(len(buf) - 4) % 4
+        buf += b'\x00' * pad
+        buf += self._packed_names(tuple(internal_names))
+        n = len(internal_values)
+        pad = -(len(buf) - 4) % 4
+        buf += b'\x00' * pad + struct.pack('<I', n)
+        if n:
+            pad = -(len(buf) - 4) % 8
+            buf += b'\x00' * pad + struct.pack(f'<{n}d', *internal_values)
+        pad = -(len(buf) - 4) % 8
+        buf += b'\x00' * pad + struct.pack('<Q', rejected_measurements)
+        return bytes(buf)
+
+
 # -- decoding ----------------------------------------------------------------------------
 class _Reader:
     """Read CDR fields with bounds checks; every failure is a WireFormatError."""
