@@ -27,7 +27,8 @@ setup(
     # (flexarm_plants/kernels.py and evaluation/highpass.py fall back to the same functions
     # in Python, and to scipy.signal's, where no C compiler built them: optional).
     ext_modules=[Extension(name, [source], extra_compile_args=['-O2', '-ffp-contract=off'],
-                           optional=True)
+                           include_dirs=['flexarm_plants'],
+                           depends=['flexarm_plants/_float64_buffer.h'], optional=True)
                  for name, source in (
                      ('flexarm_plants._kernels', 'flexarm_plants/_kernels.c'),
                      ('flexarm_control.evaluation._sosfilt',

@@ -11,6 +11,8 @@
 #include <Python.h>
 #include <math.h>
 
+#include "_float64_buffer.h"
+
 /* Read n doubles from a sequence of floats (the constants vector). */
 static int read_constants(PyObject *seq, double *out, Py_ssize_t n)
 {
@@ -219,22 +221,6 @@ static PyObject *arm_substeps(PyObject *self, PyObject *const *args, Py_ssize_t 
 }
 
 /* -------------------------------------------------------------------- cmm axes */
-static int get_buffer(PyObject *obj, Py_buffer *view, int ndim, int writable,
-                      const char *name)
-{
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) < 0)
-        return -1;
-    if (view->ndim != ndim || view->itemsize != 8 || view->format == NULL ||
-            strcmp(view->format, "d") != 0) {
-        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous %d-D float64 array",
-                     name, ndim);
-        PyBuffer_Release(view);
-        return -1;
-    }
-    return 0;
-}
-
 static PyObject *linear_zoh_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     static const char *names[] = {"ad", "bd", "ed", "x", "", "", "outputs", "next_state",
@@ -254,7 +240,7 @@ static PyObject *linear_zoh_step(PyObject *self, PyObject *const *args, Py_ssize
     for (int i = 0; i < 9; i++) {
         if (dims[i] == 0)
             continue;
-        if (get_buffer(args[i], &views[i], dims[i], i >= 7, names[i]) < 0)
+        if (get_float64_buffer(args[i], &views[i], dims[i], i >= 7, names[i]) < 0)
             goto done;
         got |= 1 << i;
     }

@@ -10,21 +10,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
-static int get_buffer(PyObject *obj, Py_buffer *view, int ndim, int writable,
-                      const char *name)
-{
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(obj, view, flags) < 0)
-        return -1;
-    if (view->ndim != ndim || view->itemsize != 8 || view->format == NULL ||
-            strcmp(view->format, "d") != 0) {
-        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous %d-D float64 array",
-                     name, ndim);
-        PyBuffer_Release(view);
-        return -1;
-    }
-    return 0;
-}
+#include "_float64_buffer.h"  /* flexarm_plants/, on setup.py's include path */
 
 /* sosfilt(sos, x, zi): filter x (1-D) in place from the state zi (sections x 2), which
  * ends as the final state; sos is (sections x 6), each row b0 b1 b2 a0 a1 a2 with a0 = 1. */
@@ -36,13 +22,13 @@ static PyObject *sosfilt(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         PyErr_SetString(PyExc_TypeError, "sosfilt takes 3 arguments (sos, x, zi)");
         return NULL;
     }
-    if (get_buffer(args[0], &sos_view, 2, 0, "sos") < 0)
+    if (get_float64_buffer(args[0], &sos_view, 2, 0, "sos") < 0)
         return NULL;
-    if (get_buffer(args[1], &x_view, 1, 1, "x") < 0) {
+    if (get_float64_buffer(args[1], &x_view, 1, 1, "x") < 0) {
         PyBuffer_Release(&sos_view);
         return NULL;
     }
-    if (get_buffer(args[2], &zi_view, 2, 1, "zi") < 0) {
+    if (get_float64_buffer(args[2], &zi_view, 2, 1, "zi") < 0) {
         PyBuffer_Release(&x_view);
         PyBuffer_Release(&sos_view);
         return NULL;
