@@ -17,7 +17,8 @@ on the study's critical path, for two functions. Here they are without it:
   three times the taps, initial states from the step response's steady state.
 
 They agree with scipy.signal to rounding: ``test/test_highpass.py`` compares coefficients
-(relative 1e-13) and filtered signals (1e-12 of the signal's scale).
+(relative 1e-13), the recursion (bit for bit where it is compiled) and the zero-phase
+filter (1e-13 of the signal's scale).
 """
 
 import cmath

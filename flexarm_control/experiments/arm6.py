@@ -27,7 +27,7 @@ import numpy as np
 
 from flexarm_control.experiments import runner
 from flexarm_control.experiments.study import (
-    draw_figures, find_row as _find, format_significant as _fmt, run_mode, StudyTables,
+    figure_writer, find_row as _find, format_significant as _fmt, run_mode, StudyTables,
     study_runner)
 from flexarm_control.trajectories.arm6 import (
     cartesian_circle, JOINT_NAMES, joint_out_and_back, MODEL_FILE, TOOL_SITE, TRAJECTORIES)
@@ -321,9 +321,7 @@ def figure_jobs(rows, traces):
     return jobs
 
 
-def figures(rows, traces, output_dir):
-    """Write the study's PNG figures, the jobs of :func:`figure_jobs`; return the paths."""
-    return draw_figures(figure_jobs(rows, traces), output_dir)
+figures = figure_writer(figure_jobs)
 
 
 run_study = study_runner(__name__)

@@ -31,7 +31,7 @@ from flexarm_control.evaluation.metrics import error_statistics
 from flexarm_control.evaluation.path_error import signed_path_distance
 from flexarm_control.experiments import runner
 from flexarm_control.experiments.study import (
-    draw_figures, find_row as _find, format_significant as _fmt, run_mode, StudyTables,
+    figure_writer, find_row as _find, format_significant as _fmt, run_mode, StudyTables,
     study_runner)
 from flexarm_control.trajectories.corner import (
     corner_leg_length, corner_path, corner_trajectory, DEFAULT_DWELL)
@@ -338,36 +338,31 @@ def design_table(sample_time=SAMPLE_TIME):
     return lines
 
 
-def write_figures(traces, output_dir):
+def figure_jobs(rows, traces):
     """
-    Write one PNG per drive: path at the corner, contour error and effort vs time.
+    Return one figure per drive: path at the corner, contour error and effort vs time.
 
     Parameters
     ----------
+    rows : list of dict or None
+        Not used (the figures need only the traces).
     traces : dict
         ``(drive, law, speed, limit) -> (t - t_corner, true path (N, 2) - corner, contour
         error (N,), command (N, 2))``, all SI.
-    output_dir : str
-        Folder for ``cmm_<drive>.png``.
 
     Returns
     -------
-    list of str
-        The files written.
+    list of (str, callable, tuple)
+        ``(cmm_<drive>.png, function, args)`` for each drive run (:func:`.study.draw_figures`).
 
     """
-    return draw_figures(figure_jobs(None, traces), output_dir)
-
-
-def figure_jobs(rows, traces):
-    """Return ``cmm_<drive>.png`` of each drive run as ``(file name, function, args)``."""
     return [(f'cmm_{drive}.png', drive_figure,
              (drive, {k: v for k, v in traces.items() if k[0] == drive}))
             for drive in DRIVES if any(k[0] == drive for k in traces)]
 
 
 def drive_figure(drive, traces, path):
-    """Write one drive's figure (the traces of :func:`write_figures`), PNG."""
+    """Write one drive's figure (the traces of :func:`figure_jobs`), PNG."""
     from flexarm_control.evaluation.report import headless_pyplot, save_figure
     styles = {('pi', None): ('C0', '-'), ('ptc', None): ('C3', '-'),
               ('ptc', SATURATED_LIMIT): ('C2', '--')}
@@ -411,7 +406,7 @@ def drive_figure(drive, traces, path):
 
 
 def trace_of(experiment, recording):
-    """Return the figure data of one run (see :func:`write_figures`)."""
+    """Return the figure data of one run (see :func:`figure_jobs`)."""
     ts = float(np.median(np.diff(recording.times)))
     corner = path_of(experiment, ts, extension=False)[1]
     return (recording.times - corner_time(experiment, ts), true_path(recording) - corner,
@@ -460,9 +455,7 @@ def tables(rows, run):
                        csv_fields=list(flat[0]) if flat else ['name'])
 
 
-def figures(rows, traces, output_dir):
-    """Write ``cmm_<drive>.png`` (:func:`figure_jobs`); return the paths."""
-    return draw_figures(figure_jobs(rows, traces), output_dir)
+figures = figure_writer(figure_jobs)
 
 
 def traces(experiment, recording, evaluation):
@@ -474,9 +467,7 @@ def traces(experiment, recording, evaluation):
 
 def write_reports(experiment, result, recording, output_dir):
     """Write the figure of one run (``flexarm run``): ``cmm_<drive>.png`` in ``output_dir``."""
-    write_figures({(experiment.info['drive'], experiment.info['controller'],
-                    experiment.info['speed_mm_s'], experiment.info['output_limit']):
-                   trace_of(experiment, recording)}, output_dir)
+    figures(None, traces(experiment, recording, result), output_dir)
 
 
 def study_experiments(names=None):

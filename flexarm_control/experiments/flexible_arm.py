@@ -28,7 +28,7 @@ from flexarm_control.design.gpi_design import (
 from flexarm_control.evaluation.metrics import chattering_index, error_statistics
 from flexarm_control.experiments import runner
 from flexarm_control.experiments.study import (
-    draw_figures, find_row as _find, format_fixed as _fmt, run_mode, StudyTables,
+    figure_writer, find_row as _find, format_fixed as _fmt, run_mode, StudyTables,
     study_runner)
 from flexarm_control.trajectories.delayed_exponential import delayed_exponential
 
@@ -415,9 +415,7 @@ def figure_jobs(rows, traces):
             ('robustness.png', write_robustness_figure, (robustness,))]
 
 
-def figures(rows, traces, output_dir):
-    """Write ``comparison.png`` and ``robustness.png``; return their paths."""
-    return draw_figures(figure_jobs(rows, traces), output_dir)
+figures = figure_writer(figure_jobs)
 
 
 run_study = study_runner(__name__)

@@ -19,7 +19,7 @@ from flexarm_control.experiments import flywheel, friction_identification, runne
 from flexarm_control.experiments.flywheel import (  # noqa: F401 (the study interface)
     evaluate, experiments, get_experiment, write_reports)
 from flexarm_control.experiments.study import (
-    draw_figures, find_row as _find, format_fixed, StudyTables, study_runner)
+    figure_writer, find_row as _find, format_fixed, StudyTables, study_runner)
 from flexarm_control.trajectories.flywheel_experiments import LINEAR_SWEEP_DURATIONS
 
 STUDY = flywheel.STUDY
@@ -306,9 +306,7 @@ def tables(rows, run):
                        csv_rows=rows, json_indent=1)
 
 
-def figures(rows, traces, output_dir):
-    """Write the study's figures, the jobs of :func:`figure_jobs`; return the paths."""
-    return draw_figures(figure_jobs(rows, traces), output_dir)
+figures = figure_writer(figure_jobs)
 
 
 run_study = study_runner(__name__)

@@ -18,7 +18,7 @@ defines
 * ``figures(rows, traces, output_dir)`` -> list of paths: the PNG figures; or
   ``figure_jobs(rows, traces)`` -> list of ``(file name, function, args)``, each
   ``function(*args, path)`` drawing one figure (:func:`draw_figures`: the study's workers
-  draw them side by side);
+  draw them side by side), with ``figures = figure_writer(figure_jobs)``;
 
 and optionally ``prepare(context, **selection)`` (work before the runs, e.g. the flywheel
 study's friction identification; ``context`` is a :class:`StudyRun` without wall time),
@@ -316,6 +316,20 @@ def draw_figures(jobs, output_dir, client=None):
         if index not in remote:
             function(*args, paths[index])
     return paths
+
+
+def figure_writer(figure_jobs):
+    """
+    Return a study's ``figures(rows, traces, output_dir)``: its ``figure_jobs`` drawn here.
+
+    The figures are those :func:`run_study` has the cluster draw (:func:`draw_figures`);
+    ``figures`` returns their paths.
+    """
+    def figures(rows, traces, output_dir):
+        return draw_figures(figure_jobs(rows, traces), output_dir)
+    figures.__doc__ = (f'Write the figures of :func:`{figure_jobs.__name__}` into '
+                       '``output_dir``; return their paths.')
+    return figures
 
 
 def figure_bytes(function, args):

@@ -487,8 +487,7 @@ class JointControllerNode(LifecycleNode):
                 'sent once; waiting for measurements')
 
     def _publish_state(self, stamp, measurement_stamp, reference, measurement, out):
-        # As CDR bytes: building an rclpy ControllerState and converting it took 11 % of a
-        # lockstep step's CPU.
+        # As CDR bytes (ControllerStateEncoder says why).
         internals = out.internals
         self._state_pub.publish(self._state_encoder.encode(
             stamp[0], stamp[1], measurement_stamp[0], measurement_stamp[1],

@@ -82,8 +82,8 @@ class _Writer:
 
     __slots__ = ('buf',)
 
-    def __init__(self):
-        self.buf = bytearray(_LE_HEADER)
+    def __init__(self, start=_LE_HEADER):
+        self.buf = bytearray(start)  # the CDR header, or bytes already encoded after it
 
     def _align(self, n):
         pad = -(len(self.buf) - 4) % n
@@ -257,24 +257,17 @@ class ControllerStateEncoder:
         ``values``: the eight float64 fields from ``reference`` to ``effort_unsaturated``, in
         the message's order; ``internal_names`` a tuple of str, ``internal_values`` floats.
         """
-        buf = bytearray(self._prefix)
-        struct.pack_into('<iI', buf, 4, sec, nanosec)
-        pad = -(len(buf) - 4) % 4
-        buf += b'\x00' * pad + struct.pack('<iI', measurement_sec, measurement_nanosec)
-        pad = -(len(buf) - 4) % 8
-        buf += b'\x00' * pad + struct.pack('<8d?', *values, bool(saturated))
-        pad = -(len(buf) - 4) % 4
-        buf += b'\x00' * pad
-        buf += self._packed_names(tuple(internal_names))
-        n = len(internal_values)
-        pad = -(len(buf) - 4) % 4
-        buf += b'\x00' * pad + struct.pack('<I', n)
-        if n:
-            pad = -(len(buf) - 4) % 8
-            buf += b'\x00' * pad + struct.pack(f'<{n}d', *internal_values)
-        pad = -(len(buf) - 4) % 8
-        buf += b'\x00' * pad + struct.pack('<Q', rejected_measurements)
-        return bytes(buf)
+        w = _Writer(self._prefix)
+        struct.pack_into('<iI', w.buf, 4, sec, nanosec)
+        w.time(measurement_sec, measurement_nanosec)
+        w._align(8)
+        w.buf += struct.pack('<8d?', *values, bool(saturated))
+        w._align(4)
+        w.buf += self._packed_names(tuple(internal_names))
+        w.float64s(internal_values)
+        w._align(8)
+        w.buf += struct.pack('<Q', rejected_measurements)
+        return bytes(w.buf)
 
 
 # -- decoding ----------------------------------------------------------------------------
