@@ -23,16 +23,19 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/models', glob('flexarm_plants/models/*.xml')),
     ],
-    # The plants' compiled kernels and the chattering filter's recursion
-    # (flexarm_plants/kernels.py and evaluation/highpass.py fall back to the same functions
-    # in Python, and to scipy.signal's, where no C compiler built them: optional).
+    # The plants' compiled kernels, the chattering filter's recursion and the path error's
+    # search (flexarm_plants/kernels.py, evaluation/highpass.py and evaluation/path_error.py
+    # fall back to the same functions in Python, to scipy.signal's and to a k-d tree search
+    # where no C compiler built them: optional).
     ext_modules=[Extension(name, [source], extra_compile_args=['-O2', '-ffp-contract=off'],
                            include_dirs=['flexarm_plants'],
                            depends=['flexarm_plants/_float64_buffer.h'], optional=True)
                  for name, source in (
                      ('flexarm_plants._kernels', 'flexarm_plants/_kernels.c'),
                      ('flexarm_control.evaluation._sosfilt',
-                      'flexarm_control/evaluation/_sosfilt.c'))],
+                      'flexarm_control/evaluation/_sosfilt.c'),
+                     ('flexarm_control.evaluation._nearest_segment',
+                      'flexarm_control/evaluation/_nearest_segment.c'))],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='flexarm developers',

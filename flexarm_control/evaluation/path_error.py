@@ -6,13 +6,29 @@ actual point to the reference *path* (not to the time-indexed set-point), so
 a pure timing lag along the path costs nothing. Positive means the point lies
 to the left of the direction of travel. For a path in space (3-D points,
 :func:`path_distance`) the distance has no side.
+
+The search for each point's nearest segment runs in C where ``setup.py`` built
+``_nearest_segment.c`` (a uniform grid over the segments, searched ring by ring, exact);
+otherwise here, on a k-d tree of the vertices (scipy.spatial, 0.5 s to import), certified
+exact the same way. A distance is the same operations in the same order in both, so they
+agree (``test/test_path_error.py``); only on an exact tie between two segments may the two
+pick different ones.
 """
 
 import itertools
 
 import numpy as np
 
-__all__ = ['signed_path_distance', 'path_distance', 'clean_polyline', 'is_closed_polyline']
+try:
+    from flexarm_control.evaluation import _nearest_segment as _compiled
+except ImportError:  # no C compiler at build time: the k-d tree search below
+    _compiled = None
+
+__all__ = ['BACKEND', 'signed_path_distance', 'path_distance', 'clean_polyline',
+           'is_closed_polyline']
+
+#: ``'compiled'`` (the C grid search) or ``'kdtree'`` (scipy.spatial, imported on use).
+BACKEND = 'kdtree' if _compiled is None else 'compiled'
 
 #: Relative gap (w.r.t. the bounding-box diagonal) under which the first and
 #: last vertex are considered the same point, i.e. the path is closed.
@@ -201,6 +217,19 @@ class _Polyline:
         return side * distance
 
 
+def _compiled_search(query, start, delta, length_sq, end):
+    """Return the C search's nearest segment, parameter and distance of every point."""
+    n = query.shape[0]
+    segment = np.empty(n, dtype=np.int64)
+    parameter = np.empty(n)
+    distance = np.empty(n)
+    _compiled.nearest_segments(np.ascontiguousarray(query), np.ascontiguousarray(start),
+                               np.ascontiguousarray(delta), np.ascontiguousarray(length_sq),
+                               None if end is None else np.ascontiguousarray(end),
+                               segment, parameter, distance)
+    return segment, parameter, distance
+
+
 def _nearest_vertices(vertices, query):
     """Return the k-d tree, k and each query point's k nearest vertices (distances, ids)."""
     from scipy.spatial import cKDTree  # 2 s to import: only where a path is scored
@@ -262,6 +291,11 @@ def signed_path_distance(points, polyline, closed=None) -> np.ndarray:
     path = _Polyline(vertices, bool(closed))
     if query.shape[0] == 0:
         return np.zeros(0)
+    if _compiled is not None:
+        segment, parameter, distance = _compiled_search(
+            query, vertices[path.segment_start], path.delta, path.length_sq,
+            vertices[path.segment_end])
+        return path.signed(query, segment, parameter, distance)
 
     tree, k, vertex_distance, vertex_index = _nearest_vertices(vertices, query)
 
@@ -360,6 +394,8 @@ def path_distance(points, polyline):
     path = _Segments(vertices)
     if query.shape[0] == 0:
         return np.zeros(0)
+    if _compiled is not None:
+        return _compiled_search(query, path.start, path.delta, path.length_sq, None)[2]
     tree, k, vertex_distance, vertex_index = _nearest_vertices(vertices, query)
     best = path.nearest(query, vertex_index)
     if k < vertices.shape[0]:
