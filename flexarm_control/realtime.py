@@ -7,9 +7,11 @@ next deadline stays where it was). :func:`configure_realtime` applies what
 ros2_control's controller_manager offers and the OS permits: SCHED_FIFO priority, CPU
 affinity, the interpreter's thread switch interval (a thread waking for its deadline gets
 the GIL within it) and garbage-collector control; each request the OS refuses gives a
-one-line notice instead of an error.
+one-line notice instead of an error. :func:`paused_gc` pauses the collector over a loop
+that makes many small objects.
 """
 
+import contextlib
 import ctypes
 import ctypes.util
 import gc
@@ -129,6 +131,26 @@ def configure_realtime(priority=0, cpus=(), switch_interval=0.0, gc_mode='defaul
     elif gc_mode != 'default':
         raise ValueError(f"gc_mode must be default, freeze or disable (got {gc_mode!r})")
     return notices
+
+
+@contextlib.contextmanager
+def paused_gc():
+    """
+    Pause Python's cyclic garbage collector while many small objects are made.
+
+    Every few hundred allocations the collector walks the youngest objects, and now and
+    then all of them: in a process that holds many (a Dask worker with matplotlib loaded:
+    110k), a plain-loop flywheel run took 40 % longer with it on (measured 2026-12-22), and
+    reading 60k bag rows more than twice as long. Rows, samples and messages form no
+    cycles (reference counting frees them), so nothing is lost by collecting afterwards.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 class LatencyHistogram:

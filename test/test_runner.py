@@ -167,3 +167,24 @@ def test_a_schedule_per_joint_with_gaps_applies_exactly_the_scheduled_commands()
 def test_bad_loop_options_are_refused_in_one_line(options, message):
     with pytest.raises(ValueError, match=message):
         runner.run_plain_loop(_experiment('flywheel-pid-point-to-point-coupled'), **options)
+
+
+def test_a_run_pauses_the_cyclic_collector_and_gives_it_back():
+    # The loop runs without the collector's walks (they cost a study worker 40 %); after
+    # the run, and after a refused one, the collector is as the caller had it.
+    import gc
+    seen = []
+    experiment = _experiment('flywheel-pid-point-to-point-coupled')
+    assert gc.isenabled()
+    runner.run_plain_loop(experiment, progress=lambda k, n: seen.append(gc.isenabled()))
+    assert seen and not any(seen)
+    assert gc.isenabled()
+    with pytest.raises(ValueError):
+        runner.run_plain_loop(experiment, command_delay_samples=-1)
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        runner.run_plain_loop(experiment)
+        assert not gc.isenabled()  # a caller's own pause is not ended by a run
+    finally:
+        gc.enable()

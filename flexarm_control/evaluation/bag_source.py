@@ -37,12 +37,12 @@ from flexarm_control.evaluation.progress import no_progress
 from flexarm_control.evaluation.storage import open_storage_file
 from flexarm_control.evaluation.storage.metadata import (check_metadata, compression_mode,
                                                          locate_storage, STORAGE_SUFFIXES)
-from flexarm_control.evaluation.storage.records import (corrupt, join_blocks, paused_gc,
-                                                        raw_block, RawMessages, READ_ERRORS,
-                                                        zstd)
+from flexarm_control.evaluation.storage.records import (corrupt, join_blocks, raw_block,
+                                                        RawMessages, READ_ERRORS, zstd)
+from flexarm_control.realtime import paused_gc
 
 __all__ = ['BagError', 'BagSource', 'RawMessages', 'STORAGE_SUFFIXES', 'TopicInfo',
-           'check_metadata', 'join_blocks', 'open_bag', 'paused_gc']
+           'check_metadata', 'join_blocks', 'open_bag']
 
 
 @dataclass(frozen=True)

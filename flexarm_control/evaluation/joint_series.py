@@ -40,13 +40,13 @@ from typing import Optional
 
 import numpy as np
 
-from flexarm_control.evaluation.bag_source import paused_gc
 from flexarm_control.evaluation.cdr_decode import decode_fixed, LayoutVaries
 from flexarm_control.evaluation.errors import BagError, one_line
 from flexarm_control.evaluation.field_plans import describe_type, plan_topic, ROLE_FIELDS
 from flexarm_control.evaluation.progress import no_progress
 from flexarm_control.evaluation.series_parts import (merge_parts, Part, Preallocated, reorder,
                                                      SIGNALS, without_repeated_names)
+from flexarm_control.realtime import paused_gc
 
 __all__ = ['JointSeries', 'Goals', 'parse_topic_spec', 'read_joint_series', 'read_series',
            'joint_topics', 'DECODERS', 'ROLE_FIELDS', 'QUANTITY_UNITS']

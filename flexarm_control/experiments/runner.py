@@ -26,6 +26,7 @@ from flexarm_control.config_files import config_dir, config_path  # noqa: F401 (
 from flexarm_control.controllers import (
     InvalidMeasurement, JointMeasurement, make_controller, ReferenceSample)
 from flexarm_control.evaluation.recording import Recording
+from flexarm_control.realtime import paused_gc
 from flexarm_control.timing import sample_time_ns, sample_times, transported_seconds
 from flexarm_control.trajectories import SampledTrajectory
 from flexarm_plants.plant_interface import get_plant, params_from_dict, sample_accessors
@@ -290,6 +291,9 @@ def _checked_efforts(efforts, n, nj):
     return u
 
 
+# Without the cyclic collector: a run makes ~10 tuples a sample and no cycles, and in a study
+# worker's heap (110k objects) the collector's walks made a flywheel run 40 % slower.
+@paused_gc()
 def run_plain_loop(experiment, progress=None, command_delay_samples=0, command_schedule=None,
                    applied_efforts=None):
     """

@@ -23,7 +23,8 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from flexarm_control.evaluation.errors import BagError
 from flexarm_control.evaluation.storage.metadata import load_yaml
-from flexarm_control.evaluation.storage.records import Connection, paused_gc, zstd
+from flexarm_control.evaluation.storage.records import Connection, zstd
+from flexarm_control.realtime import paused_gc
 
 __all__ = ['MCAP_MAGIC', 'McapFile']
 

@@ -8,9 +8,7 @@ block of messages (an mcap chunk, a batch of sqlite3 rows); :func:`raw_block` ma
 raise on a truncated or corrupt file is :data:`READ_ERRORS`.
 """
 
-import contextlib
 from dataclasses import dataclass
-import gc
 import sqlite3
 import struct
 from typing import Optional
@@ -25,30 +23,11 @@ except ImportError:  # the backport rosbags depends on
     from backports import zstd
 
 __all__ = ['Connection', 'RawMessages', 'READ_ERRORS', 'as_matrix', 'raw_block', 'corrupt',
-           'join_blocks', 'paused_gc', 'zstd']
+           'join_blocks', 'zstd']
 
 #: What reading a truncated or corrupt storage file raises (turned into a BagError).
 READ_ERRORS = (OSError, ValueError, KeyError, struct.error, sqlite3.Error, zstd.ZstdError,
                IndexError, RuntimeError, TypeError, UnicodeDecodeError)
-
-
-@contextlib.contextmanager
-def paused_gc():
-    """
-    Pause Python's cyclic garbage collector while many small objects are made.
-
-    Reading 60k rows creates 60k tuples; every few thousand allocations the collector walks
-    all live objects (rosbags, numpy and yaml hold >100k), which more than doubles the time
-    of a sqlite3 read or a deserialization loop. Rows and messages form no cycles, so nothing
-    is lost by collecting afterwards.
-    """
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
 
 
 class RawMessages:

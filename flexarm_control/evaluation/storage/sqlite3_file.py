@@ -16,7 +16,8 @@ import numpy as np
 
 from flexarm_control.evaluation.errors import BagError
 from flexarm_control.evaluation.storage.metadata import load_yaml
-from flexarm_control.evaluation.storage.records import Connection, paused_gc
+from flexarm_control.evaluation.storage.records import Connection
+from flexarm_control.realtime import paused_gc
 
 __all__ = ['Sqlite3File']
 
