@@ -96,3 +96,27 @@ def test_reference_check_names_the_bound():
         limits.check_reference([[0.0, 1e308]])
     with pytest.raises(ValueError, match=r'reference acceleration nan .*max_acceleration'):
         limits.check_reference([0.0], accelerations=[math.nan])
+
+
+def test_the_laws_clip_chooses_as_min_of_max():
+    # clip replaced min(max(value, low), high) in every law: the same value on ties, NaN,
+    # infinities and signed zeros (bit for bit: the recorded commands did not move).
+    from flexarm_control.controllers.base import clip
+    values = [0.0, -0.0, 1.0, -1.0, 2.0, -2.0, 0.5, math.nan, math.inf, -math.inf, 1e-300]
+    for low, high in [(-1.0, 1.0), (-0.0, 0.0), (0.0, -0.0), (-math.inf, math.inf),
+                      (math.nan, 1.0), (-1.0, math.nan), (0.5, 0.5)]:
+        for value in values:
+            expected = min(max(value, low), high)
+            got = clip(value, low, high)
+            assert (math.isnan(got) and math.isnan(expected)) or (
+                got == expected and math.copysign(1.0, got) == math.copysign(1.0, expected)), \
+                (value, low, high, got, expected)
+
+
+def test_a_laws_output_is_the_named_tuple_its_keywords_make():
+    from flexarm_control.controllers.base import control_output, ControlOutput
+    out = control_output(1.5, 2.0, True, {'e': 0.1})
+    assert type(out) is ControlOutput
+    assert out == ControlOutput(effort=1.5, effort_unsaturated=2.0, saturated=True,
+                                internals={'e': 0.1}, fault=False)
+    assert out.fault is False and out.internals == {'e': 0.1}

@@ -25,8 +25,8 @@ import math
 import numpy as np
 
 from flexarm_control.controllers.base import (
-    check_gains, clip_with_conditional_integration, ControlLaw, ControlOutput, gain_field,
-    JointMeasurement, ReferenceSample)
+    check_gains, clip, clip_with_conditional_integration, ControlLaw, control_output,
+    ControlOutput, gain_field, JointMeasurement, ReferenceSample)
 
 
 @dataclass(frozen=True)
@@ -108,11 +108,11 @@ class CascadedPid(ControlLaw):
         velocity_setpoint = (g.position_kp * error + g.position_kd * derivative
                              + g.velocity_feedforward * reference.velocity)
         velocity_error = velocity_setpoint - measurement.velocity
-        integrated = min(max(velocity_error, -g.max_integrated_error), g.max_integrated_error)
+        integrated = clip(velocity_error, -g.max_integrated_error, g.max_integrated_error)
         integral = self._integral + ts * integrated
         if g.velocity_ki > 0.0 and math.isfinite(g.integral_limit):
             bound = g.integral_limit / g.velocity_ki
-            integral = min(max(integral, -bound), bound)
+            integral = clip(integral, -bound, bound)
 
         proportional = g.velocity_kp * velocity_error
         feedforward = g.acceleration_feedforward * reference.acceleration
@@ -127,11 +127,9 @@ class CascadedPid(ControlLaw):
         self._derivative = derivative
         self._integral = integral
         self._output = effort
-        return ControlOutput(
-            effort=effort, effort_unsaturated=unsaturated, saturated=saturated,
-            internals={'velocity_setpoint': velocity_setpoint,
-                       'filtered_error_rate': derivative,
-                       'integral_term': g.velocity_ki * integral})
+        return control_output(effort, unsaturated, saturated, {
+            'velocity_setpoint': velocity_setpoint, 'filtered_error_rate': derivative,
+            'integral_term': g.velocity_ki * integral})
 
 
 def cascade_characteristic_polynomial(inertia, gains: CascadedPidGains) -> np.ndarray:

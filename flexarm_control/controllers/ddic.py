@@ -51,7 +51,8 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    check_gains, ControlOutput, gain_field, JointMeasurement, ReferenceSample)
+    check_gains, clip, control_output, ControlOutput, gain_field, JointMeasurement,
+    ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
     clip_estimate, enforce_conditions_field, estimate_limit_field, refuse_failed,
     sliding_slope_field, sliding_variable, StabilityCondition, SlidingModeLaw, switching,
@@ -206,13 +207,11 @@ class Ddic(SlidingModeLaw):
         estimate = clip_estimate(self._estimate + g.ke * gamma, g)
         switching_term = g.k * switching(sigma, g.boundary_layer)
         unsaturated = switching_term + estimate
-        effort = min(max(unsaturated, -g.output_limit), g.output_limit)
+        effort = clip(unsaturated, -g.output_limit, g.output_limit)
         self._initialized = True
         self._previous_sigma = sigma
         self._previous_effort = effort
         self._estimate = estimate
-        return ControlOutput(
-            effort=effort, effort_unsaturated=unsaturated,
-            saturated=bool(effort != unsaturated),
-            internals={'sigma': sigma, 'switching': switching_term,
-                       'disturbance_estimate': estimate, 'estimation_error': gamma})
+        return control_output(effort, unsaturated, bool(effort != unsaturated), {
+            'sigma': sigma, 'switching': switching_term, 'disturbance_estimate': estimate,
+            'estimation_error': gamma})

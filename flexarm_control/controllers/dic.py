@@ -39,8 +39,8 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    check_gains, clip_with_conditional_integration, ControlOutput, gain_field,
-    JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, control_output, ControlOutput,
+    gain_field, JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
     clip_estimate, enforce_conditions_field, estimate_limit_field, refuse_failed,
     sliding_slope_field, sliding_variable, StabilityCondition, SlidingModeLaw, switching,
@@ -186,7 +186,5 @@ class Dic(SlidingModeLaw):
             lambda e: linear_and_switching + e, estimate, self._estimate, s, g.output_limit)
         self._estimate = estimate
         # ``saturated``: whether the command sent is clipped (with the estimate kept).
-        return ControlOutput(
-            effort=effort, effort_unsaturated=unsaturated, saturated=bool(effort != unsaturated),
-            internals={'sigma': sigma, 'switching': g.k * s,
-                       'disturbance_estimate': estimate})
+        return control_output(effort, unsaturated, bool(effort != unsaturated), {
+            'sigma': sigma, 'switching': g.k * s, 'disturbance_estimate': estimate})

@@ -31,7 +31,8 @@ import numpy as np
 import yaml
 
 from flexarm_control.controllers.base import (
-    ControlLaw, ControlOutput, invalid_input, JointMeasurement, ReferenceSample)
+    clip, ControlLaw, control_output, ControlOutput, invalid_input, JointMeasurement,
+    ReferenceSample)
 
 FORM = 'tau = sign(v) * sum_i a_i * |v|^i (a_i per direction), linear inside the dead band'
 
@@ -133,7 +134,7 @@ class FrictionModel:
         coeffs = self.negative_coefficients if (negative and not self.symmetric) \
             else self.coefficients
         lo, hi = self.velocity_range
-        s = min(max(speed, lo), hi)
+        s = clip(speed, lo, hi)
         total = 0.0
         for c in reversed(coeffs):
             total = total * s + c
@@ -428,10 +429,9 @@ class FrictionCompensated:
         if not (-bound <= total <= bound and -bound <= unsaturated <= bound):
             return self._law.trip(f'output with friction compensation {unsaturated:g} '
                                   f'beyond limits.max_state {bound:g}')
-        effort = min(max(total, -limit), limit)
+        effort = clip(total, -limit, limit)
         internals = dict(out.internals)
         internals['friction_compensation'] = compensation
         internals['law_effort'] = out.effort
-        return ControlOutput(
-            effort=effort, effort_unsaturated=unsaturated,
-            saturated=bool(out.saturated or effort != total), internals=internals)
+        return control_output(effort, unsaturated, bool(out.saturated or effort != total),
+                              internals)

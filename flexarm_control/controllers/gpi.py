@@ -46,8 +46,8 @@ import math
 import numpy as np
 
 from flexarm_control.controllers.base import (
-    check_gains, clip_with_conditional_integration, ControlLaw, ControlOutput, gain_field,
-    JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, ControlLaw, control_output,
+    ControlOutput, gain_field, JointMeasurement, ReferenceSample)
 from flexarm_control.design.gpi_design import gpi_design
 
 
@@ -244,15 +244,9 @@ class TwoStageGpi(ControlLaw):
         self._inner_prev = inner_error
         a1, a2, _ = self._acc_history
         self._acc_history = (acc, a1, a2)
-        return ControlOutput(
-            effort=effort, effort_unsaturated=unsaturated, saturated=saturated,
-            internals={'theta_tip_estimate': theta_tip,
-                       'tip_error': reference.position - theta_tip,
-                       'theta_m_flat': theta_m_flat,
-                       'theta_m_ref': theta_m_ref,
-                       'uc': uc,
-                       'feedforward': feedforward,
-                       'decoupling': decoupling,
-                       'integral_term': self._r1 * integral,
-                       'reference_jerk': jerk,
-                       'reference_snap': snap})
+        return control_output(effort, unsaturated, saturated, {
+            'theta_tip_estimate': theta_tip, 'tip_error': reference.position - theta_tip,
+            'theta_m_flat': theta_m_flat, 'theta_m_ref': theta_m_ref, 'uc': uc,
+            'feedforward': feedforward, 'decoupling': decoupling,
+            'integral_term': self._r1 * integral, 'reference_jerk': jerk,
+            'reference_snap': snap})

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import math
 
 from flexarm_control.controllers.base import (
-    check_gains, clip_with_conditional_integration, ControlLaw, ControlOutput, gain_field,
-    JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, ControlLaw, control_output,
+    ControlOutput, gain_field, JointMeasurement, ReferenceSample)
 
 
 @dataclass(frozen=True)
@@ -121,10 +121,8 @@ class PositionPi(_IntegratingLaw):
         static = (g.kp * error + g.velocity_feedforward * reference.velocity
                   + g.acceleration_feedforward * reference.acceleration)
         effort, unsaturated, saturated, integral = self._output(error, static)
-        return ControlOutput(effort=effort, effort_unsaturated=unsaturated,
-                             saturated=saturated,
-                             internals={'error': error, 'proportional_term': g.kp * error,
-                                        'integral_term': integral})
+        return control_output(effort, unsaturated, saturated, {
+            'error': error, 'proportional_term': g.kp * error, 'integral_term': integral})
 
 
 class IntegralController(_IntegratingLaw):
@@ -156,7 +154,5 @@ class IntegralController(_IntegratingLaw):
         error = reference.position - position
         static = -g.measurement_feedback * position
         effort, unsaturated, saturated, integral = self._output(error, static)
-        return ControlOutput(effort=effort, effort_unsaturated=unsaturated,
-                             saturated=saturated,
-                             internals={'error': error, 'integral_term': integral,
-                                        'measurement_term': static})
+        return control_output(effort, unsaturated, saturated, {
+            'error': error, 'integral_term': integral, 'measurement_term': static})

@@ -21,8 +21,8 @@ import math
 import numpy as np
 
 from flexarm_control.controllers.base import (
-    ControlLaw, ControlOutput, gain_field, JointMeasurement, ReferenceSample,
-    validate_ranges)
+    clip, ControlLaw, control_output, ControlOutput, gain_field, JointMeasurement,
+    ReferenceSample, validate_ranges)
 
 #: Longest numerator/denominator accepted (a typo guard; PTC designs have < 10).
 MAX_COEFFICIENTS = 64
@@ -197,7 +197,7 @@ class PrecisionTracking(ControlLaw):
         # (ndarray.dot is the same dot as @, with less call overhead).
         unsaturated = float(self._b.dot(self._e.values) - self._a.dot(self._u.values))
         limit = self._gains.output_limit
-        effort = min(max(unsaturated, -limit), limit)
+        effort = clip(unsaturated, -limit, limit)
         saturated = effort != unsaturated
         if self._u.size:
             fed_back = effort if self._gains.feed_back_saturated else unsaturated
@@ -205,5 +205,4 @@ class PrecisionTracking(ControlLaw):
             self._newest = (error, fed_back)
         else:
             self._newest = (error,)
-        return ControlOutput(effort=effort, effort_unsaturated=unsaturated,
-                             saturated=saturated, internals={'error': error})
+        return control_output(effort, unsaturated, saturated, {'error': error})

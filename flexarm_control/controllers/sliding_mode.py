@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import math
 from typing import List, Optional
 
-from flexarm_control.controllers.base import ControlLaw, flag_field, gain_field
+from flexarm_control.controllers.base import clip, ControlLaw, flag_field, gain_field
 
 
 @dataclass(frozen=True)
@@ -77,13 +77,13 @@ def enforce_conditions_field():
 def clip_estimate(estimate, gains):
     """Return a disturbance estimate clipped to ``+-min(estimate_limit, output_limit)``."""
     cap = min(gains.estimate_limit, gains.output_limit)
-    return min(max(estimate, -cap), cap)
+    return clip(estimate, -cap, cap)
 
 
 def switching(sigma, boundary_layer):
     """Return ``sign(sigma)`` (``boundary_layer == 0``) or ``sat(sigma/boundary_layer)``."""
     if boundary_layer > 0.0:
-        return min(max(sigma / boundary_layer, -1.0), 1.0)
+        return clip(sigma / boundary_layer, -1.0, 1.0)
     # numpy.sign's values (+0.0 for both zeros), without a numpy call per sample.
     return 1.0 if sigma > 0.0 else -1.0 if sigma < 0.0 else 0.0 if sigma == 0.0 else sigma
 

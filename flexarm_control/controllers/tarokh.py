@@ -28,8 +28,8 @@ import math
 from typing import List
 
 from flexarm_control.controllers.base import (
-    check_gains, clip_with_conditional_integration, ControlOutput, gain_field,
-    JointMeasurement, ReferenceSample)
+    check_gains, clip_with_conditional_integration, control_output, ControlOutput,
+    gain_field, JointMeasurement, ReferenceSample)
 from flexarm_control.controllers.sliding_mode import (
     sliding_variable, SlidingModeLaw, switching)
 
@@ -165,6 +165,5 @@ class Tarokh(SlidingModeLaw):
         self._int_eta2 = int_eta2
         self._int_abs_eta = int_abs_eta
         # ``saturated``: whether the command sent is clipped (with the integrals kept).
-        return ControlOutput(
-            effort=effort, effort_unsaturated=unsaturated, saturated=bool(effort != unsaturated),
-            internals={'eta': eta, 'int_eta2': int_eta2, 'int_abs_eta': int_abs_eta})
+        return control_output(effort, unsaturated, bool(effort != unsaturated), {
+            'eta': eta, 'int_eta2': int_eta2, 'int_abs_eta': int_abs_eta})
