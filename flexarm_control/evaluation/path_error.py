@@ -243,7 +243,9 @@ def signed_path_distance(points, polyline, closed=None) -> np.ndarray:
     """
     Signed minimum distance from points to a polyline.
 
-    Uses a k-d tree on the vertices: for every point the ``k = 8`` nearest
+    Where the extension is built, each point's nearest segment is searched on a
+    grid over the segments (exact; see the module docstring). Otherwise a k-d tree
+    on the vertices is used: for every point the ``k = 8`` nearest
     vertices are found and the segments adjacent to them are evaluated. The
     result is then certified exact: any segment not evaluated has both end
     vertices at least ``r_k`` away (``r_k`` = distance to the k-th nearest
@@ -368,9 +370,9 @@ def path_distance(points, polyline):
     """
     Distance from points in space to a 3-D polyline (open, in travel order).
 
-    Every point is compared with the segments next to its nearest vertices (k-d tree) and
-    then, as in :func:`signed_path_distance`, certified exact by a radius query where
-    that bound does not settle it.
+    The compiled grid search where it is built (as :func:`signed_path_distance`);
+    otherwise every point is compared with the segments next to its nearest vertices (k-d
+    tree) and then certified exact by a radius query where that bound does not settle it.
 
     Parameters
     ----------
