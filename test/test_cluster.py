@@ -95,6 +95,25 @@ def test_a_study_on_a_local_cluster_equals_the_serial_run(local_client, expected
     assert json.loads((tmp_path / 'study.json').read_text())['rows'] == result.rows
 
 
+def test_a_study_through_ros_equals_the_serial_plain_runs(local_client, expected, tmp_path):
+    # run_study's ROS path: each run a lockstep graph of node processes in a worker, its
+    # bag evaluated there and only its row sent back. Lockstep equals the plain loop to
+    # rounding (test_ros_lockstep: samples to 1e-9), so the rows do too.
+    result = run_study(cluster_study, str(tmp_path), through_ros=True, cluster=local_client,
+                       progress=None)
+    assert not result.failures and not result.resumed
+    rows = {r['name']: r for r in result.rows}
+    assert set(rows) == set(expected)
+    for name, row in expected.items():
+        assert set(rows[name]) == set(row)
+        for key, value in row.items():
+            if isinstance(value, float):
+                assert rows[name][key] == pytest.approx(value, rel=1e-9, abs=1e-12), (name, key)
+            else:
+                assert rows[name][key] == value
+        assert list((tmp_path / 'runs' / name).glob('**/*.mcap')), name  # its bag
+
+
 def test_resume_skips_the_runs_whose_results_exist(local_client, expected, tmp_path):
     run_study(cluster_study, str(tmp_path), through_ros=False, cluster=local_client,
               progress=None)
