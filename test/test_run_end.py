@@ -53,30 +53,6 @@ def test_node_processes_skip_the_final_collections():
     assert out.split('\n')[:2] == ['registered 1', 'frozen True'], out
 
 
-def test_nodes_spin_with_the_start_up_frozen_and_the_process_gets_its_collector_back():
-    # While spinning, the start-up's objects are out of the collector's walks; after
-    # run_node returns (a process that goes on), nothing stays frozen.
-    code = ('import gc\nimport rclpy.node\n'
-            'from flexarm_control.ros_interface import node_main\n'
-            'class Probe(rclpy.node.Node):\n'
-            '    def __init__(self):\n'
-            '        super().__init__("freeze_probe")\n'
-            '        self.seen = None\n'
-            '        self.create_timer(0.01, self.tick)\n'
-            '    def tick(self):\n'
-            '        self.seen = gc.get_freeze_count()\n'
-            '    def finished(self):\n'
-            '        if self.seen is not None:\n'
-            '            print("while spinning", self.seen > 1000)\n'
-            '        return self.seen is not None\n'
-            'code = node_main.run_node(Probe, "freeze_probe", args=[])\n'
-            'print("after", gc.get_freeze_count(), "exit code", code)\n')
-    env = dict(os.environ, ROS_DOMAIN_ID=str(unique_domain_id()))
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         check=True, env=env, timeout=60).stdout
-    assert out.split('\n')[-3:-1] == ['while spinning True', 'after 0 exit code 0'], out
-
-
 @contextlib.contextmanager
 def _recorder_fed(context, bag, messages, **parameters):
     """

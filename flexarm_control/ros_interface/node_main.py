@@ -329,7 +329,7 @@ def run_nodes(node_factories, name, args=None, errors=(), error_code=USAGE_ERROR
             nodes.append(factory())
             check_overrides(nodes[-1])
         if nodes:
-            _spin_with_start_up_frozen(nodes, stop)
+            spin_nodes(nodes, stop=stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterError,) + tuple(errors) as exc:
@@ -381,24 +381,6 @@ def _teardown_deadline():
         yield
     finally:
         faulthandler.cancel_dump_traceback_later()
-
-
-def _spin_with_start_up_frozen(nodes, stop):
-    """
-    Spin the nodes with every object made so far out of the cyclic collector's sight.
-
-    The start-up leaves ~100k objects (modules, type supports, parameters, DDS entities'
-    wrappers) that a node never frees; each full collection while spinning walked them all.
-    Frozen, it walks only what spinning made: lockstep ``shared`` ran 1,837 / 2,761 / 2,942
-    steps/s against 1,745 / 2,602 / 2,761 without (three rounds alternating, 2026-12-22),
-    the simulator's CPU a step 5-7 % lower. Unfrozen afterwards, for a process that goes on
-    (a test); the exit freezes again (:func:`_exit_without_final_collections`).
-    """
-    gc.freeze()
-    try:
-        spin_nodes(nodes, stop=stop)
-    finally:
-        gc.unfreeze()
 
 
 def _exit_without_final_collections():
