@@ -118,7 +118,10 @@ class _Polyline:
         starts = np.arange(self.segment_count)
         self.segment_start = starts
         self.segment_end = (starts + 1) % count
-        self.delta = vertices[self.segment_end] - vertices[self.segment_start]
+        # Each segment's end vertices, (S, 2): the compiled search takes them as they are.
+        self.start = vertices[self.segment_start]
+        self.end = vertices[self.segment_end]
+        self.delta = self.end - self.start
         self.length_sq = np.einsum('ij,ij->i', self.delta, self.delta)
         lengths = np.sqrt(self.length_sq)
         self.max_length = float(lengths.max())
@@ -140,10 +143,10 @@ class _Polyline:
         self.vertex_tangent = vertex_tangent / norms[:, None]
         self.unit_tangent = unit_tangent
         # Contiguous per-segment columns for the gathers of distance_to_segments.
-        self.start_x = vertices[self.segment_start, 0].copy()
-        self.start_y = vertices[self.segment_start, 1].copy()
-        self.end_x = vertices[self.segment_end, 0].copy()
-        self.end_y = vertices[self.segment_end, 1].copy()
+        self.start_x = self.start[:, 0].copy()
+        self.start_y = self.start[:, 1].copy()
+        self.end_x = self.end[:, 0].copy()
+        self.end_y = self.end[:, 1].copy()
         self.delta_x = self.delta[:, 0].copy()
         self.delta_y = self.delta[:, 1].copy()
 
@@ -294,9 +297,8 @@ def signed_path_distance(points, polyline, closed=None) -> np.ndarray:
     if query.shape[0] == 0:
         return np.zeros(0)
     if _compiled is not None:
-        segment, parameter, distance = _compiled_search(
-            query, vertices[path.segment_start], path.delta, path.length_sq,
-            vertices[path.segment_end])
+        segment, parameter, distance = _compiled_search(query, path.start, path.delta,
+                                                        path.length_sq, path.end)
         return path.signed(query, segment, parameter, distance)
 
     tree, k, vertex_distance, vertex_index = _nearest_vertices(vertices, query)
