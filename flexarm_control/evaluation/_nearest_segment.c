@@ -244,19 +244,6 @@ static void nearest(const Grid *g, const double *p, Py_ssize_t *best_segment,
     *best_distance = best;
 }
 
-static int get_int64_buffer(PyObject *obj, Py_buffer *view, const char *name)
-{
-    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) < 0)
-        return -1;
-    if (view->ndim != 1 || view->itemsize != 8 || view->format == NULL ||
-            (strcmp(view->format, "l") != 0 && strcmp(view->format, "q") != 0)) {
-        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous 1-D int64 array", name);
-        PyBuffer_Release(view);
-        return -1;
-    }
-    return 0;
-}
-
 /* nearest_segments(points, start, delta, length_sq, end, segment, parameter, distance):
  * points (N, D), start and delta (S, D), length_sq (S,), end (S, 2) for D = 2 or None for
  * D = 3; writes each point's nearest segment (int64), parameter and distance (N,). */
@@ -279,7 +266,7 @@ static PyObject *nearest_segments(PyObject *self, PyObject *const *args, Py_ssiz
         if (got == 4 && args[4] == Py_None)
             continue;
         if (got == 5)
-            ok = get_int64_buffer(args[5], &views[5], names[5]);
+            ok = get_int64_buffer(args[5], &views[5], 1, 1, names[5]);
         else
             ok = get_float64_buffer(args[got], &views[got], ranks[got], got >= 6, names[got]);
         if (ok < 0)
