@@ -142,24 +142,36 @@ def cmd_run(args):
 def cmd_study(args):
     from flexarm_control.experiments import study_module
     from flexarm_control.experiments.ros_run import RunError
-    from flexarm_control.experiments.study import run_study
-    study = study_module(args.study)
-    output = _output_folder(args, f'study-{args.study}')
+    from flexarm_control.experiments.study import run_studies, run_study
+    names = list(dict.fromkeys(args.study))  # a study named twice runs once
+    output = _output_folder(args, f'study-{"-".join(names)}')
     if output is None:
         return 2
+    failed = []
+
+    def summary(name, result, seconds, folder):
+        failed.extend(result.failures)
+        for failure in result.failures:
+            print(f'flexarm: run failed: {failure}', file=sys.stderr)
+        print(f'study {name}: {len(result.rows)} runs ({len(result.resumed)} resumed, '
+              f'{len(result.failures)} failed) in {seconds:.1f} s wall; results in {folder}')
     t0 = time.monotonic()
+    options = dict(through_ros=not args.plain, cluster=args.cluster,
+                   progress=_progress(args), layout=args.layout, resume=args.resume)
     try:
-        result = run_study(study, output, through_ros=not args.plain, cluster=args.cluster,
-                           progress=_progress(args), layout=args.layout, resume=args.resume)
+        if len(names) == 1:
+            summary(names[0], run_study(study_module(names[0]), output, **options),
+                    time.monotonic() - t0, output)
+        else:
+            # One cluster for all: its start and the workers' imports are paid once.
+            run_studies(names, output, on_study=lambda name, result, seconds: summary(
+                name, result, seconds, os.path.join(output, name)), **options)
+            print(f'{len(names)} studies in {time.monotonic() - t0:.1f} s wall; results in '
+                  f'{output}')
     except (RunError, ValueError, OSError) as exc:
         print(f'flexarm: {_one_line(exc)}', file=sys.stderr)
         return 1
-    for failure in result.failures:
-        print(f'flexarm: run failed: {failure}', file=sys.stderr)
-    print(f'study {args.study}: {len(result.rows)} runs ({len(result.resumed)} resumed, '
-          f'{len(result.failures)} failed) in {time.monotonic() - t0:.1f} s wall; results '
-          f'in {output}')
-    return 1 if result.failures else 0
+    return 1 if failed else 0
 
 
 def _output_folder(args, stem):
@@ -422,9 +434,11 @@ def build_parser():
                      'same experiment; metrics then cover that part only)')
     run.set_defaults(func=cmd_run)
     study = sub.add_parser('study', help='run a whole study (every experiment) and write '
-                           'its tables and figures')
-    study.add_argument('study', choices=list(STUDIES))
-    study.add_argument('--output', help='output folder (default results/study-<name>-<time>)')
+                           'its tables and figures; several studies share one cluster')
+    study.add_argument('study', nargs='+', choices=list(STUDIES), metavar='STUDY',
+                       help=f'{", ".join(STUDIES)}; with several, each writes into '
+                       '--output/<study>')
+    study.add_argument('--output', help='output folder (default results/study-<names>-<time>)')
     study.add_argument('--overwrite', action='store_true',
                        help='write into a named --output that exists (its runs are replaced)')
     study.add_argument('--plain', action='store_true',

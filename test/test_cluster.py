@@ -9,6 +9,7 @@ code in another process), whatever happens to the workers. Everything listens on
 import json
 import os
 import signal
+import types
 
 from numpy.testing import assert_array_equal
 import pytest
@@ -19,7 +20,9 @@ from flexarm_control.cluster import ClusterError, open_client, parse_cluster, Ru
 from flexarm_control.cluster.loopback import scheduler_and_workers
 from flexarm_control.experiments import flywheel, runner
 from flexarm_control.experiments.execution import run_many
-from flexarm_control.experiments.study import draw_figures, load_run_result, run_study
+from flexarm_control.experiments import study as study_runner
+from flexarm_control.experiments.study import (
+    draw_figures, load_run_result, run_studies, run_study, StudyResult)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -112,6 +115,64 @@ def test_a_study_through_ros_equals_the_serial_plain_runs(local_client, expected
             else:
                 assert rows[name][key] == value
         assert list((tmp_path / 'runs' / name).glob('**/*.mcap')), name  # its bag
+
+
+def _second_tiny_study():
+    # The tiny study under another name, with two of its runs.
+    names = sorted(cluster_study.experiments())[:2]
+    module = types.SimpleNamespace(**{k: v for k, v in vars(cluster_study).items()
+                                      if not k.startswith('__')})
+    module.STUDY = 'tiny-b'
+    module.experiments = lambda: {n: cluster_study.experiments()[n] for n in names}
+    return module
+
+
+def test_several_studies_run_on_one_cluster_each_as_it_runs_alone(expected, tmp_path,
+                                                                  monkeypatch):
+    from flexarm_control.cluster import engine
+    started = []
+
+    def counted(workers, batch=True, start=engine.local_cluster):
+        started.append(workers)
+        return start(workers, batch)
+    monkeypatch.setattr(engine, 'local_cluster', counted)
+    second = _second_tiny_study()
+    seen = []
+    results = run_studies([cluster_study, second], str(tmp_path), through_ros=False,
+                          cluster='local:1', progress=None,
+                          on_study=lambda name, result, seconds: seen.append(name))
+    assert started == [1]  # one cluster for both studies
+    assert list(results) == seen == ['tiny', 'tiny-b']
+    assert {r['name']: r for r in results['tiny'].rows} == expected  # every number, exactly
+    assert {r['name']: r for r in results['tiny-b'].rows} == \
+        {n: expected[n] for n in sorted(expected)[:2]}
+    for name, result in results.items():  # each study in its own folder, as run alone
+        assert json.loads((tmp_path / name / 'study.json').read_text())['rows'] == result.rows
+    with pytest.raises(ValueError, match='tiny named twice'):
+        run_studies([cluster_study, cluster_study], str(tmp_path / 'again'))
+    assert started == [1] and not (tmp_path / 'again').exists()  # refused before a start
+
+
+def test_flexarm_study_with_several_studies_runs_them_together(tmp_path, monkeypatch, capsys):
+    calls = []
+
+    def fake_run_studies(names, output, on_study, **options):
+        calls.append((names, output, options))
+        for name in names:
+            failures = [] if name == 'cmm' else ['flexible-arm-x: boom']
+            on_study(name, StudyResult([{'name': 'r'}], failures, []), 1.25)
+    monkeypatch.setattr(study_runner, 'run_studies', fake_run_studies)
+    out = tmp_path / 'both'
+    assert cli.main(['study', 'cmm', 'flexible-arm', 'cmm', '--plain', '--cluster',
+                     'local:1', '--output', str(out)]) == 1  # a run failed
+    (names, output, options), = calls
+    assert names == ['cmm', 'flexible-arm'] and output == str(out)  # cmm once
+    assert options['through_ros'] is False and options['cluster'] == 'local:1'
+    captured = capsys.readouterr()
+    assert f'study cmm: 1 runs (0 resumed, 0 failed) in 1.2 s wall; results in ' \
+        f'{out / "cmm"}' in captured.out
+    assert '2 studies in' in captured.out
+    assert 'run failed: flexible-arm-x: boom' in captured.err
 
 
 def test_resume_skips_the_runs_whose_results_exist(local_client, expected, tmp_path):

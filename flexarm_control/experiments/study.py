@@ -28,7 +28,7 @@ recording, output_dir)`` (``flexarm run``'s per-run files).
 
 :func:`run_study` runs any such module: ``prepare``, every run (one task each on a Dask
 cluster, :mod:`flexarm_control.cluster`; through ROS or the plain loop), then the tables
-and the figures. The helpers the tables share
+and the figures; :func:`run_studies` runs several on one cluster. The helpers the tables share
 (:func:`find_row`, :func:`format_fixed`, :func:`format_significant`) are here too.
 """
 
@@ -271,6 +271,60 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
                 _say(progress or print, f'tables not written: they need every run ({exc}); '
                                         'rerun the failed ones with --resume')
     return StudyResult(rows, failures, resumed)
+
+
+def run_studies(studies, output_dir, through_ros=True, cluster='local', progress=True,
+                layout='shared', resume=False, on_study=None):
+    """
+    Run several studies on one cluster, each into ``output_dir/<study>``.
+
+    The same as one :func:`run_study` per study, in the order given, except that the
+    cluster starts once and its workers keep what they imported (Dask, the plants,
+    matplotlib): on this project's 2-core machine the three paper studies took 0.6-0.8 of
+    the time of three commands (``docs/performance.md``).
+
+    Parameters
+    ----------
+    studies : sequence of str or module
+        The studies' command-line names (or modules with a ``STUDY`` name), each at most
+        once.
+    output_dir : str
+        Receives one folder per study, named as the study.
+    through_ros, cluster, progress, layout, resume
+        As for :func:`run_study` (``resume`` continues each study in its folder).
+    on_study : callable(name, StudyResult, seconds), optional
+        Called after each study (e.g. to print its summary while the next one runs).
+
+    Returns
+    -------
+    dict
+        ``{study name: StudyResult}``, in the order given.
+
+    Raises
+    ------
+    ValueError
+        An unknown study, or one named twice.
+
+    """
+    from flexarm_control.cluster import open_client
+    from flexarm_control.experiments import study_module
+    modules = {}
+    for study in studies:
+        module = study_module(study) if isinstance(study, str) else study
+        name = study if isinstance(study, str) else module.STUDY
+        if name in modules:
+            raise ValueError(f'study {name} named twice')
+        modules[name] = module
+    results = {}
+    with open_client(cluster) as client:
+        for name, module in modules.items():
+            t0 = time.monotonic()
+            results[name] = run_study(module, os.path.join(output_dir, name),
+                                      through_ros=through_ros, cluster=client,
+                                      progress=progress, layout=layout, resume=resume)
+            if on_study is not None:
+                on_study(name, results[name], time.monotonic() - t0)
+    return results
 
 
 def _run_result(evaluate, row, trace, experiment, recording):
