@@ -48,17 +48,10 @@ static int read_doubles(PyObject *const *args, double *out, Py_ssize_t n)
 }
 
 /* ------------------------------------------------------------------ flywheel rig */
-static PyObject *flywheel_substeps(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* The RK4 substeps of one sample (kernels.flywheel_substeps); x = {q1, q2, v1, v2}. */
+static void flywheel_rk4(double *x, const double u1, const double u2, const double *c)
 {
-    double a[6], c[19];
-    if (nargs != 7) {
-        PyErr_SetString(PyExc_TypeError, "flywheel_substeps takes 7 arguments");
-        return NULL;
-    }
-    if (read_doubles(args, a, 6) < 0 || read_constants(args[6], c, 19) < 0)
-        return NULL;
-    double q1 = a[0], q2 = a[1], v1 = a[2], v2 = a[3];
-    const double u1 = a[4], u2 = a[5];
+    double q1 = x[0], q2 = x[1], v1 = x[2], v2 = x[3];
     const double h = c[0];
     const long substeps = (long)c[1];
     const int spring = c[2] != 0.0, friction = c[3] != 0.0;
@@ -104,7 +97,57 @@ static PyObject *flywheel_substeps(PyObject *self, PyObject *const *args, Py_ssi
         v1 += h6 * (acc1[0] + 2.0 * acc1[1] + 2.0 * acc1[2] + acc1[3]);
         v2 += h6 * (acc2[0] + 2.0 * acc2[1] + 2.0 * acc2[2] + acc2[3]);
     }
-    return Py_BuildValue("(dddd)", q1, q2, v1, v2);
+    x[0] = q1; x[1] = q2; x[2] = v1; x[3] = v2;
+}
+
+static PyObject *flywheel_substeps(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    double a[6], c[19];
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "flywheel_substeps takes 7 arguments");
+        return NULL;
+    }
+    if (read_doubles(args, a, 6) < 0 || read_constants(args[6], c, 19) < 0)
+        return NULL;
+    flywheel_rk4(a, a[4], a[5], c);
+    return Py_BuildValue("(dddd)", a[0], a[1], a[2], a[3]);
+}
+
+/* kernels.drive_limit: the same comparisons, so the same choices on ties. */
+static double drive_limit(double u, const double velocity, const double limit,
+                          const double no_load_speed)
+{
+    if (-limit > u)
+        u = -limit;
+    if (limit < u)
+        u = limit;
+    if (u * velocity > 0.0) {
+        const double room = 1.0 - fabs(velocity) / no_load_speed;
+        const double available = limit * (room > 0.0 ? room : 0.0);
+        const double magnitude = fabs(u);
+        u = copysign(available < magnitude ? available : magnitude, u);
+    }
+    return u;
+}
+
+/* kernels.round_half_even: rint rounds half to even in the default rounding mode, keeps
+   the sign of zero and passes infinities and NaN through, as the Python function does. */
+static PyObject *flywheel_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    double a[8], c[25];
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "flywheel_sample takes 9 arguments");
+        return NULL;
+    }
+    if (read_doubles(args, a, 8) < 0 || read_constants(args[8], c, 25) < 0)
+        return NULL;
+    const double u1 = drive_limit(a[6], a[2], c[19], c[21]);
+    const double u2 = drive_limit(a[7], a[3], c[20], c[22]);
+    const double e1 = a[4], e2 = a[5], g = c[23], step = c[24];
+    flywheel_rk4(a, u1, u2, c);
+    return Py_BuildValue("(dddddddddd)", a[0], a[1], a[2], a[3], u1, u2, e1 + g * (u1 - e1),
+                         e2 + g * (u2 - e2), rint(a[0] / step) * step,
+                         rint(a[1] / step) * step);
 }
 
 /* ---------------------------------------------------------------- flexible arm */
@@ -279,6 +322,8 @@ done:
 static PyMethodDef methods[] = {
     {"flywheel_substeps", (PyCFunction)(void (*)(void))flywheel_substeps, METH_FASTCALL,
      "The flywheel rig's RK4 substeps of one sample (kernels.flywheel_substeps)."},
+    {"flywheel_sample", (PyCFunction)(void (*)(void))flywheel_sample, METH_FASTCALL,
+     "The flywheel rig's whole sample (kernels.flywheel_sample)."},
     {"arm_substeps", (PyCFunction)(void (*)(void))arm_substeps, METH_FASTCALL,
      "The flexible arm's substeps of one sample (kernels.arm_substeps)."},
     {"linear_zoh_step", (PyCFunction)(void (*)(void))linear_zoh_step, METH_FASTCALL,

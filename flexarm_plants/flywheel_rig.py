@@ -23,7 +23,7 @@ import math
 import numpy as np
 import yaml
 
-from flexarm_plants.kernels import constants, flywheel_substeps
+from flexarm_plants.kernels import constants, drive_limit, flywheel_sample
 from flexarm_plants.plant_interface import (
     NoiseStream, param, Plant, PlantParams, round_half_even, SensorReading)
 
@@ -195,11 +195,12 @@ class FlywheelRig(Plant):
         self._filter_gain = 1.0 - math.exp(
             -2.0 * math.pi * p.torque_filter_cutoff * self._sample_time)
         self._h = self._sample_time / p.integration_substeps
-        # In the order of kernels.FLYWHEEL_CONSTANTS.
+        # In the order of kernels.FLYWHEEL_SAMPLE_CONSTANTS.
         self._kernel_constants = constants((
             self._h, p.integration_substeps, self._spring_on, self._friction_on, self._r,
             self._d, self._l0, -self._k, *self._inv_inertia, *self._tc, *self._ts_minus_tc,
-            *self._inv_vs, *self._b, self._inv_veps))
+            *self._inv_vs, *self._b, self._inv_veps, *p.torque_limit, *p.no_load_speed,
+            self._filter_gain, p.encoder_step))
 
     # ------------------------------------------------------------------ state
     def reset(self, initial_position=(0.0, 0.0), initial_velocity=(0.0, 0.0)):
@@ -222,6 +223,7 @@ class FlywheelRig(Plant):
         self._v1, self._v2 = v
         self._applied = (0.0, 0.0)
         self._effort = (0.0, 0.0)
+        self._encoder = self._encoder_reading(self._q1, self._q2)
         self._rng = np.random.default_rng(self._params.seed)
         self._noise = NoiseStream(self._rng, 2)
         self._torque_noise_stream = NoiseStream(
@@ -371,22 +373,15 @@ class FlywheelRig(Plant):
         return np.array(self._limit_scalar(u, v))
 
     def _limit_scalar(self, u, v):
-        # Once per sample: comparisons instead of min()/max() calls, each choosing what
-        # min(max(u, -limit), limit), max(0.0, x) and min(a, b) would (ties included).
-        out = []
-        for ui, vi, limit, speed in zip(u, v, self._params.torque_limit,
-                                        self._params.no_load_speed):
-            if -limit > ui:
-                ui = -limit
-            if limit < ui:
-                ui = limit
-            if ui * vi > 0.0:
-                room = 1.0 - abs(vi) / speed
-                available = limit * (room if room > 0.0 else 0.0)
-                magnitude = abs(ui)
-                ui = math.copysign(available if available < magnitude else magnitude, ui)
-            out.append(ui)
-        return out
+        p = self._params
+        return [drive_limit(ui, vi, limit, speed) for ui, vi, limit, speed in zip(
+            u, v, p.torque_limit, p.no_load_speed)]
+
+    def _encoder_reading(self, q1, q2):
+        # Rounded to the nearest step, half to even (as numpy.round); kernels.flywheel_sample
+        # reads it so after each sample.
+        step = self._params.encoder_step
+        return round_half_even(q1 / step) * step, round_half_even(q2 / step) * step
 
     def _acceleration(self, q1, q2, v1, v2, u1, u2):
         a1, a2 = u1, u2
@@ -401,16 +396,16 @@ class FlywheelRig(Plant):
 
     def _step(self, command):
         """Advance the rig by one sample with the (limited) command held constant."""
-        # Speed-dependent limit evaluated once at the start of the sample (ZOH).
-        u1, u2 = self._limit_scalar(command, (self._v1, self._v2))
-        q1, q2, v1, v2 = flywheel_substeps(self._q1, self._q2, self._v1, self._v2, u1, u2,
-                                           self._kernel_constants)
-        self._q1, self._q2, self._v1, self._v2 = q1, q2, v1, v2
-        self._applied = (u1, u2)
-        # Exact discretization of the first-order test-point low-pass (input held).
-        g = self._filter_gain
+        # One kernel call: the speed-dependent limit at the start of the sample (ZOH), the
+        # RK4 substeps, the exact discretization of the test point's first-order low-pass
+        # (input held) and the encoder reading.
         e1, e2 = self._effort
-        self._effort = (e1 + g * (u1 - e1), e2 + g * (u2 - e2))
+        c1, c2 = command
+        (self._q1, self._q2, self._v1, self._v2, u1, u2, e1, e2, n1, n2) = flywheel_sample(
+            self._q1, self._q2, self._v1, self._v2, e1, e2, c1, c2, self._kernel_constants)
+        self._applied = (u1, u2)
+        self._effort = (e1, e2)
+        self._encoder = (n1, n2)
         self._draw_tacho_noise()
 
     # --------------------------------------------------------------- sensors
@@ -426,14 +421,11 @@ class FlywheelRig(Plant):
             None (no strain gauges).
 
         """
-        step = self._params.encoder_step
         n1, n2 = self._tacho_noise
         effort = self._effort
         if self._torque_noise is not None:
             effort = (effort[0] + self._torque_noise[0], effort[1] + self._torque_noise[1])
-        return ((round_half_even(self._q1 / step) * step,
-                 round_half_even(self._q2 / step) * step),
-                (self._v1 + n1, self._v2 + n2), effort, None)
+        return self._encoder, (self._v1 + n1, self._v2 + n2), effort, None
 
     def true_values(self):
         """Return the flywheel angles, velocities and the torque applied last sample."""

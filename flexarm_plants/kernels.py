@@ -27,7 +27,8 @@ in a 4,500-sample run; the extension loads in a millisecond (``docs/performance.
 import math
 import os
 
-__all__ = ['BACKEND', 'constants', 'flywheel_substeps', 'arm_substeps', 'linear_zoh_step']
+__all__ = ['BACKEND', 'constants', 'drive_limit', 'flywheel_substeps', 'flywheel_sample',
+           'arm_substeps', 'linear_zoh_step', 'round_half_even']
 
 
 def _compiled_module():
@@ -148,6 +149,76 @@ def flywheel_substeps(q1, q2, v1, v2, u1, u2, c):
         v1 += h6 * (a1_1 + 2.0 * a1_2 + 2.0 * a1_3 + a1_4)
         v2 += h6 * (a2_1 + 2.0 * a2_2 + 2.0 * a2_3 + a2_4)
     return q1, q2, v1, v2
+
+
+#: The sample kernel's vector: :data:`FLYWHEEL_CONSTANTS`, then the drive limits, the
+#: torque test point's low-pass gain and the encoder step.
+FLYWHEEL_SAMPLE_CONSTANTS = FLYWHEEL_CONSTANTS + (
+    'torque_limit1', 'torque_limit2', 'no_load_speed1', 'no_load_speed2', 'filter_gain',
+    'encoder_step')
+
+
+def round_half_even(x):
+    """Return ``float(numpy.round(x))`` for a float, without numpy (the sign of 0 kept)."""
+    if not math.isfinite(x):
+        return x
+    rounded = float(round(x))  # Python rounds floats half to even, as numpy.rint and C rint
+    return rounded if rounded != 0.0 else math.copysign(0.0, x)
+
+
+def drive_limit(command, velocity, limit, no_load_speed):
+    """
+    Return the torque a drive applies for ``command`` at ``velocity`` (one joint).
+
+    ``|u| <= limit``; torque in the direction of motion is further limited to
+    ``limit * max(0, 1 - |v| / no_load_speed)``. Comparisons instead of min()/max() calls,
+    each choosing what ``min(max(u, -limit), limit)``, ``max(0.0, x)`` and ``min(a, b)``
+    would (ties included); the C kernel makes the same choices.
+    """
+    u = command
+    if -limit > u:
+        u = -limit
+    if limit < u:
+        u = limit
+    if u * velocity > 0.0:
+        room = 1.0 - abs(velocity) / no_load_speed
+        available = limit * (room if room > 0.0 else 0.0)
+        magnitude = abs(u)
+        u = math.copysign(available if available < magnitude else magnitude, u)
+    return u
+
+
+@_kernel
+def flywheel_sample(q1, q2, v1, v2, e1, e2, command1, command2, c):
+    """
+    Advance the rig by one sample: drive limits, RK4 substeps, test-point low-pass, encoder.
+
+    Parameters
+    ----------
+    q1, q2, v1, v2 : float
+        Angles (rad) and velocities (rad/s) at the start of the sample.
+    e1, e2 : float
+        The torque test points' low-pass outputs (N m).
+    command1, command2 : float
+        Commanded torques (N m, finite), limited at the velocities of the sample's start
+        and then held.
+    c : constants
+        :data:`FLYWHEEL_SAMPLE_CONSTANTS`, packed by :func:`constants`.
+
+    Returns
+    -------
+    tuple of float
+        ``(q1, q2, v1, v2, u1, u2, e1, e2, encoder1, encoder2)``: the state at the end,
+        the applied torques, the low-pass outputs and the encoder readings (the angles
+        rounded to the nearest step, half to even).
+
+    """
+    u1 = drive_limit(command1, v1, c[19], c[21])
+    u2 = drive_limit(command2, v2, c[20], c[22])
+    q1, q2, v1, v2 = flywheel_substeps(q1, q2, v1, v2, u1, u2, c)  # reads c[:19]
+    g, step = c[23], c[24]
+    return (q1, q2, v1, v2, u1, u2, e1 + g * (u1 - e1), e2 + g * (u2 - e2),
+            round_half_even(q1 / step) * step, round_half_even(q2 / step) * step)
 
 
 # ---------------------------------------------------------------- flexible arm

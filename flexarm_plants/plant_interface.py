@@ -29,6 +29,8 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from flexarm_plants.kernels import round_half_even  # noqa: F401 (the plants' rounding)
+
 
 @dataclass(frozen=True)
 class SensorReading:
@@ -445,14 +447,6 @@ def sample_accessors(plant):
         return t.position, t.velocity, t.effort
 
     return sense, true_values, tuple(plant.truth().names)
-
-
-def round_half_even(x):
-    """Return ``float(numpy.round(x))`` for a float, without numpy (the sign of 0 kept)."""
-    if not math.isfinite(x):
-        return x
-    rounded = float(round(x))  # Python rounds floats half to even, as numpy.rint
-    return rounded if rounded != 0.0 else math.copysign(0.0, x)
 
 
 #: Draws a stream keeps in hand after :meth:`Plant.prefetch` (more than a sample takes).

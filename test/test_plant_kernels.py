@@ -92,6 +92,10 @@ def test_the_backend_variable_selects_the_python_kernels():
 def test_the_compiled_kernels_refuse_wrong_arguments_with_a_message():
     with pytest.raises(ValueError, match='expected 19 constants, got 2'):
         kernels.flywheel_substeps(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (1.0, 2.0))
+    with pytest.raises(ValueError, match='expected 25 constants, got 19'):
+        kernels.flywheel_sample(*(0.0,) * 8, (1.0,) * 19)
+    with pytest.raises(TypeError, match='flywheel_sample takes 9 arguments'):
+        kernels.flywheel_sample(0.0, 0.0)
     with pytest.raises(ValueError, match='ad must be a C-contiguous 2-D float64 array'):
         kernels.linear_zoh_step(np.zeros(3), np.zeros((3, 2)), np.zeros(3), np.zeros(3),
                                 0.0, 0.0, np.zeros((1, 3)), np.zeros(3), np.zeros(1))
@@ -100,11 +104,49 @@ def test_the_compiled_kernels_refuse_wrong_arguments_with_a_message():
                                 0.0, 0.0, np.zeros((1, 3)), np.zeros(2), np.zeros(1))
 
 
+def _edge_values(limit, speed):
+    # Ties with the limits and the no-load speed, signed zeros, beyond and in between.
+    return sorted({x * s for x in (0.0, 1e-300, 0.5 * limit, limit, np.nextafter(limit, 0),
+                                   np.nextafter(limit, 2 * limit), 2 * limit, 0.5 * speed,
+                                   speed, np.nextafter(speed, 0), 3 * speed, 1e300)
+                   for s in (1.0, -1.0)}) + [-0.0]
+
+
+@pytest.mark.skipif(kernels.BACKEND != 'compiled', reason='the C kernels are not built here')
+def test_the_compiled_sample_limits_filters_and_reads_as_python_does():
+    # The drive limit on every tie (the C comparisons must choose as Python's), then one
+    # whole sample from a moving, coupled state: every output bit-equal.
+    from flexarm_plants.flywheel_rig import FlywheelRig, FlywheelRigParams
+    params = FlywheelRigParams()
+    c = FlywheelRig(params, 1e-3)._kernel_constants
+    python = _python_kernels()
+    for j in (0, 1):
+        limit, speed = params.torque_limit[j], params.no_load_speed[j]
+        commands = _edge_values(limit, speed)
+        velocities = _edge_values(limit, speed)
+        for command in commands:
+            for velocity in velocities:
+                state = [0.1, -0.2, 0.0, 0.0, 0.3, -0.4, 0.0, 0.0]
+                state[2 + j], state[6 + j] = velocity, command
+                got = kernels.flywheel_sample(*state, c)[4 + j]
+                want = python.drive_limit(command, velocity, limit, speed)
+                assert (got, np.signbit(got)) == (want, np.signbit(want)), \
+                    (j, command, velocity)
+    state = (0.4, -1.1, 0.7, -0.3, 0.25, -0.5, 3.0, -9.0)
+    got, want = kernels.flywheel_sample(*state, c), python.flywheel_sample(*state, c)
+    assert got == want
+    step = params.encoder_step
+    assert got[8:] == (round(got[0] / step) * step, round(got[1] / step) * step)
+    # joint2: -9 N m clipped to the 5 N m peak, then to what is left at -0.3 rad/s (along)
+    assert got[5] == -5.0 * (1.0 - 0.3 / 2.5)
+
+
 @pytest.mark.parametrize('backend', ['python', 'compiled'])
 def test_the_linear_kernel_is_the_matrix_product(backend):
     if backend == 'compiled' and kernels.BACKEND != 'compiled':
         pytest.skip('the C kernels are not built here')
-    step = kernels.linear_zoh_step if backend == 'compiled' else _python_linear_zoh_step()
+    step = kernels.linear_zoh_step if backend == 'compiled' else \
+        _python_kernels().linear_zoh_step
     rng = np.random.default_rng(7)
     ad, bd, ed, x = rng.normal(size=(4, 4)), rng.normal(size=(4, 2)), rng.normal(size=4), \
         rng.normal(size=4)
@@ -116,8 +158,8 @@ def test_the_linear_kernel_is_the_matrix_product(backend):
     np.testing.assert_allclose(y, out @ expected, rtol=1e-13, atol=1e-13)
 
 
-def _python_linear_zoh_step():
-    """Return the plain-Python ``linear_zoh_step`` whatever this process's backend."""
+def _python_kernels():
+    """Return the kernels module with the plain-Python backend, whatever this process's."""
     import importlib.util
     spec = importlib.util.spec_from_file_location('kernels_python', kernels.__file__)
     module = importlib.util.module_from_spec(spec)
@@ -130,7 +172,7 @@ def _python_linear_zoh_step():
             del os.environ['FLEXARM_PLANT_BACKEND']
         else:
             os.environ['FLEXARM_PLANT_BACKEND'] = saved
-    return module.linear_zoh_step
+    return module
 
 
 def test_the_arm_kernel_sticks_inside_the_dead_band_and_breaks_away_beyond_it():
