@@ -30,6 +30,7 @@ from typing import Dict, Optional, Tuple
 import numpy as np
 import yaml
 
+from flexarm_control.config_files import yaml_loader
 from flexarm_control.controllers.base import (
     clip, ControlLaw, control_output, ControlOutput, invalid_input, JointMeasurement,
     ReferenceSample)
@@ -245,7 +246,7 @@ class FrictionModel:
 
         """
         with open(path, 'r', encoding='utf-8') as stream:
-            doc = yaml.safe_load(stream)
+            doc = yaml.load(stream, Loader=yaml_loader())
         if not isinstance(doc, dict) or 'friction_model' not in doc:
             raise ValueError(f'{path}: no friction_model mapping')
         try:

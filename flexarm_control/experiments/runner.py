@@ -367,8 +367,11 @@ def run_plain_loop(experiment, progress=None, command_delay_samples=0, command_s
     # values sample(t) gives one by one; as Python floats (cheaper in the laws' scalar code).
     times = sample_times(n, ts_ns)
     ref_pos, ref_vel, ref_acc = traj.sample_many(times)
-    references = [list(map(ReferenceSample, ref_pos[:, c].tolist(), ref_vel[:, c].tolist(),
-                           ref_acc[:, c].tolist())) for c in column]
+    # ReferenceSample(...) through the tuple constructor, as the measurements below (half
+    # the time of the NamedTuple's own __new__, 2 ms of a flywheel run).
+    references = [map(tuple.__new__, itertools.repeat(ReferenceSample), zip(
+        ref_pos[:, c].tolist(), ref_vel[:, c].tolist(), ref_acc[:, c].tolist()))
+        for c in column]
     reference_rows = list(zip(*references))  # sample k: each joint's reference
     updates = [law.update for law in laws]
     sensed_rows, true_rows, commands, applied_rows = [], [], [], []

@@ -12,6 +12,7 @@ file (``.mcap`` / ``.db3``, also ``.zstd``-compressed). :func:`locate_storage` t
 from pathlib import PurePath
 import re
 
+from flexarm_control.config_files import yaml_loader
 from flexarm_control.evaluation.errors import BagError, one_line
 
 __all__ = ['STORAGE_SUFFIXES', 'check_metadata', 'compression_mode', 'load_yaml',
@@ -26,9 +27,8 @@ NEWEST_VERSION = 9
 def load_yaml(text, where):
     """Return the YAML ``text`` (metadata of ``where``) parsed; a BagError if it is not YAML."""
     import yaml
-    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
     try:
-        return yaml.load(text, Loader=loader)
+        return yaml.load(text, Loader=yaml_loader())
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         at = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
