@@ -23,10 +23,11 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/models', glob('flexarm_plants/models/*.xml')),
     ],
-    # The plants' compiled kernels, the chattering filter's recursion and the path error's
-    # search (flexarm_plants/kernels.py, evaluation/highpass.py and evaluation/path_error.py
-    # fall back to the same functions in Python, to scipy.signal's and to a k-d tree search
-    # where no C compiler built them: optional).
+    # The plants' compiled kernels, the chattering filter's recursion, the path error's
+    # search and the laws' bound checks (flexarm_plants/kernels.py, evaluation/highpass.py,
+    # evaluation/path_error.py and controllers/base.py fall back to the same functions in
+    # Python, to scipy.signal's, to a k-d tree search and to Python loops where no C
+    # compiler built them: optional).
     ext_modules=[Extension(name, [source], extra_compile_args=['-O2', '-ffp-contract=off'],
                            include_dirs=['flexarm_plants'],
                            depends=['flexarm_plants/_float64_buffer.h'], optional=True)
@@ -35,7 +36,9 @@ setup(
                      ('flexarm_control.evaluation._sosfilt',
                       'flexarm_control/evaluation/_sosfilt.c'),
                      ('flexarm_control.evaluation._nearest_segment',
-                      'flexarm_control/evaluation/_nearest_segment.c'))],
+                      'flexarm_control/evaluation/_nearest_segment.c'),
+                     ('flexarm_control.controllers._bounds',
+                      'flexarm_control/controllers/_bounds.c'))],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='flexarm developers',

@@ -2,6 +2,7 @@
 
 from dataclasses import fields
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ import pytest
 from flexarm_control.controllers import (
     CONTROLLER_TYPES, InvalidMeasurement, JointMeasurement, LawLimits, make_controller,
     ReferenceSample)
+from flexarm_control.controllers import base
 from flexarm_control.controllers.cascaded_pid import CascadedPid, CascadedPidGains
 
 
@@ -120,3 +122,61 @@ def test_a_laws_output_is_the_named_tuple_its_keywords_make():
     assert out == ControlOutput(effort=1.5, effort_unsaturated=2.0, saturated=True,
                                 internals={'e': 0.1}, fault=False)
     assert out.fault is False and out.internals == {'e': 0.1}
+
+
+_EDGES = (0.0, -0.0, 1.5, 2.0, -2.0, float(np.nextafter(2.0, 3.0)), -float(np.nextafter(2.0, 3.0)),
+          math.nan, math.inf, -math.inf, 2, 3)  # the bound is 2: ties, beyond, NaN, ints
+
+
+def _outcome(law, reference, measurement):
+    try:
+        return law.update(reference, measurement)
+    except InvalidMeasurement as exc:
+        return str(exc)
+
+
+@pytest.mark.skipif(base.inputs_within is None, reason='the C bound checks are not built here')
+@pytest.mark.parametrize('ctype', sorted(CONTROLLER_TYPES))
+def test_the_compiled_checks_decide_as_the_python_loop(ctype):
+    # Every input at every edge value: the same command or the same refusal with the
+    # compiled pass as with the loop alone (the pass only ever says "all within").
+    bounds = {'max_position': 2.0, 'max_velocity': 2.0, 'max_acceleration': 2.0,
+              'max_coupling_torque': 2.0}
+    fast = make_controller(ctype, {}, 1e-3, limits=bounds)
+    slow = make_controller(ctype, {}, 1e-3, limits=bounds)
+    slow._plan = None
+    assert fast._plan is not None
+    for field in ('reference_position', 'reference_velocity', 'reference_acceleration',
+                  'measured_position', 'measured_velocity', 'coupling_torque'):
+        for value in _EDGES:
+            ref, meas = [0.1, 0.2, 0.0], [0.1, 0.2, 0.0, 0.5]
+            where, index = (ref, 'pva'.index(field[10])) if field.startswith('reference') \
+                else (meas, {'measured_position': 0, 'measured_velocity': 1,
+                             'coupling_torque': 3}[field])
+            where[index] = value
+            reference, measurement = ReferenceSample(*ref), JointMeasurement(*meas)
+            assert _outcome(fast, reference, measurement) == \
+                _outcome(slow, reference, measurement), (field, value)
+
+
+@pytest.mark.skipif(base.inputs_within is None, reason='the C bound checks are not built here')
+def test_the_compiled_checks_read_only_the_laws_own_records_by_position():
+    # A look-alike record with its fields in another order is checked by name, in Python.
+    class Reversed(NamedTuple):
+        velocity: float
+        position: float
+
+    law = make_controller('cascaded_pid', {}, 1e-3, limits={'max_position': 2.0})
+    assert not base.inputs_within(ReferenceSample(0.0), Reversed(0.0, 2.5), law._plan,
+                                  ReferenceSample, JointMeasurement)
+    with pytest.raises(InvalidMeasurement, match='^measured_position 2.5 is beyond'):
+        law.update(ReferenceSample(0.0), Reversed(0.0, 2.5))
+
+
+@pytest.mark.skipif(base.all_within is None, reason='the C bound checks are not built here')
+def test_the_compiled_state_check_says_within_only_where_the_loop_does():
+    for values in [(v,) for v in _EDGES] + [(0.0, v, 1.0) for v in _EDGES] + [(), [1.0]]:
+        loop = all(-2.0 <= v <= 2.0 for v in values)
+        assert not base.all_within(values, 2.0) or loop, values  # never "within" wrongly
+        if loop and type(values) is tuple and all(type(v) is float for v in values):
+            assert base.all_within(values, 2.0), values  # the common case compiled

@@ -23,6 +23,11 @@ from typing import Mapping, NamedTuple, Optional
 
 import numpy as np
 
+try:  # the checks' common case in C (optional, setup.py); the Python loops decide the rest
+    from flexarm_control.controllers._bounds import all_within, inputs_within
+except ImportError:  # no compiler at build time: the Python loops alone
+    all_within = inputs_within = None
+
 
 class InvalidMeasurement(ValueError):
     """A measurement or reference that must not become a command (NaN, inf, implausible)."""
@@ -188,6 +193,15 @@ def check_sample_time(sample_time):
             and sample_time > 0.0):
         raise ValueError(f'sample_time must be > 0 s (got {sample_time})')
     return float(sample_time)
+
+
+def _as_float(bound):
+    # The bound as a float if it compares as the float does (ints up to 2**53), else None.
+    try:
+        value = float(bound)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    return value if value == bound and not isinstance(bound, bool) else None
 
 
 def invalid_input(name, value, bound, bound_name):
@@ -378,6 +392,16 @@ class ControlLaw:
             for name, (reference, attribute, bound) in
             ((name, INPUTS[name]) for name in self.inputs))
         self._max_state = limits.max_state
+        # The same checks by field index for the compiled pass (None: Python's loop only,
+        # e.g. a bound that is not a float, or no extension); a bound compares as
+        # float(bound) only where the two are equal.
+        plan = tuple((reference, (ReferenceSample if reference else JointMeasurement)
+                      ._fields.index(attribute), _as_float(bound))
+                     for _, reference, attribute, bound, _ in self._checks)
+        self._plan = None if inputs_within is None or any(
+            b is None for _, _, b in plan) else plan
+        self._compiled_state_bound = None if all_within is None else _as_float(
+            self._max_state)
 
     # ------------------------------------------------------------------ faults
     @property
@@ -411,7 +435,11 @@ class ControlLaw:
 
     def _state_within(self, bound):
         """Whether every state entry is finite and within ``+-bound``."""
-        for value in self._state_values():
+        values = self._state_values()
+        if bound is self._max_state and self._compiled_state_bound is not None and \
+                all_within(values, self._compiled_state_bound):
+            return True  # exact floats, all within (else the loop answers)
+        for value in values:
             if not -bound <= value <= bound:
                 return False
         return True
@@ -434,10 +462,14 @@ class ControlLaw:
             state is then left unchanged.
 
         """
-        for name, from_reference, attribute, bound, bound_name in self._checks:
-            value = getattr(reference if from_reference else measurement, attribute)
-            if not -bound <= value <= bound:  # False for NaN too
-                raise invalid_input(name, value, bound, bound_name)
+        # One compiled pass where every input is an exact float within its bound (a tenth of
+        # the loop's time); else the loop, which raises naming the input.
+        if self._plan is None or not inputs_within(reference, measurement, self._plan,
+                                                   ReferenceSample, JointMeasurement):
+            for name, from_reference, attribute, bound, bound_name in self._checks:
+                value = getattr(reference if from_reference else measurement, attribute)
+                if not -bound <= value <= bound:  # False for NaN too
+                    raise invalid_input(name, value, bound, bound_name)
         try:
             out = self._update(reference, measurement)
         except ArithmeticError as exc:  # e.g. OverflowError of a power
