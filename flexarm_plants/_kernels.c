@@ -130,8 +130,9 @@ static double drive_limit(double u, const double velocity, const double limit,
     return u;
 }
 
-/* kernels.round_half_even: rint rounds half to even in the default rounding mode, keeps
-   the sign of zero and passes infinities and NaN through, as the Python function does. */
+/* kernels.flywheel_sample. The encoder reading's rint rounds half to even in the default
+   rounding mode, keeps the sign of zero and passes infinities and NaN through, as
+   kernels.round_half_even does. */
 static PyObject *flywheel_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double a[8], c[25];

@@ -195,15 +195,6 @@ def check_sample_time(sample_time):
     return float(sample_time)
 
 
-def _as_float(bound):
-    # The bound as a float if it compares as the float does (ints up to 2**53), else None.
-    try:
-        value = float(bound)
-    except (TypeError, ValueError, OverflowError):
-        return None
-    return value if value == bound and not isinstance(bound, bool) else None
-
-
 def invalid_input(name, value, bound, bound_name):
     """Return the InvalidMeasurement for an input that is not finite or beyond its bound."""
     if not math.isfinite(value):
@@ -392,16 +383,12 @@ class ControlLaw:
             for name, (reference, attribute, bound) in
             ((name, INPUTS[name]) for name in self.inputs))
         self._max_state = limits.max_state
-        # The same checks by field index for the compiled pass (None: Python's loop only,
-        # e.g. a bound that is not a float, or no extension); a bound compares as
-        # float(bound) only where the two are equal.
-        plan = tuple((reference, (ReferenceSample if reference else JointMeasurement)
-                      ._fields.index(attribute), _as_float(bound))
-                     for _, reference, attribute, bound, _ in self._checks)
-        self._plan = None if inputs_within is None or any(
-            b is None for _, _, b in plan) else plan
-        self._compiled_state_bound = None if all_within is None else _as_float(
-            self._max_state)
+        # The same checks by field index for the compiled pass (None without the extension;
+        # it says "ask Python" for a bound that is not a float).
+        self._plan = None if inputs_within is None else tuple(
+            (reference, (ReferenceSample if reference else JointMeasurement)
+             ._fields.index(attribute), bound)
+            for _, reference, attribute, bound, _ in self._checks)
 
     # ------------------------------------------------------------------ faults
     @property
@@ -436,8 +423,7 @@ class ControlLaw:
     def _state_within(self, bound):
         """Whether every state entry is finite and within ``+-bound``."""
         values = self._state_values()
-        if bound is self._max_state and self._compiled_state_bound is not None and \
-                all_within(values, self._compiled_state_bound):
+        if all_within is not None and all_within(values, bound):
             return True  # exact floats, all within (else the loop answers)
         for value in values:
             if not -bound <= value <= bound:
