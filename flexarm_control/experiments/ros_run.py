@@ -167,10 +167,13 @@ class _NodeProcess:
                                      stderr=subprocess.STDOUT, text=True, bufsize=1,
                                      start_new_session=True,
                                      preexec_fn=lambda: _start_child(fifo))
-        with _LIVE_LOCK:
-            _LIVE.add(self)
         self._thread = threading.Thread(target=self._pump, args=(echo,), daemon=True)
         self._thread.start()
+        # Only a whole object is live: stop_all() from a signal handler may run between
+        # any two lines here (a child started before this line still gets SIGTERM when
+        # this process exits, _start_child).
+        with _LIVE_LOCK:
+            _LIVE.add(self)
 
     def _pump(self, echo):
         for line in self.proc.stdout:
