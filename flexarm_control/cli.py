@@ -140,10 +140,13 @@ def cmd_run(args):
 
 
 def cmd_study(args):
+    from flexarm_control.cluster.engine import prepare_workers
     from flexarm_control.experiments import study_module
-    from flexarm_control.experiments.ros_run import RunError
-    from flexarm_control.experiments.study import run_studies, run_study
+    from flexarm_control.experiments.study import run_studies, run_study, worker_modules
     names = list(dict.fromkeys(args.study))  # a study named twice runs once
+    # The workers' fork server imports while this process starts the scheduler.
+    prepare_workers(args.cluster, worker_modules([study_module(name) for name in names]))
+    from flexarm_control.experiments.ros_run import RunError
     output = _output_folder(args, f'study-{"-".join(names)}')
     if output is None:
         return 2

@@ -17,6 +17,7 @@ import pytest
 import cluster_study
 from flexarm_control import cli
 from flexarm_control.cluster import ClusterError, open_client, parse_cluster, RunFailures
+from flexarm_control.cluster import engine
 from flexarm_control.cluster.loopback import scheduler_and_workers
 from flexarm_control.experiments import flywheel, runner
 from flexarm_control.experiments.execution import run_many
@@ -64,6 +65,58 @@ def test_local_cluster_binds_loopback_with_one_thread_per_worker(local_client):
     for address, worker in info['workers'].items():
         assert address.startswith('tcp://127.0.0.1:')
         assert worker['nthreads'] == 1
+
+
+@pytest.mark.skipif(engine.start_method() != 'forkserver', reason='no fork server here')
+def test_local_workers_fork_from_a_server_that_imported_the_runs_modules():
+    # Each spawned worker imported Dask, numpy and flexarm again (0.5-0.8 s of CPU each);
+    # forked, a new worker has them before its first task.
+    with open_client('local:1') as client:
+        def on_worker(*call):
+            ((_, value),) = client.run(*call).items()
+            return value
+        imported = on_worker(eval, f'[m for m in {engine.WORKER_MODULES!r} '
+                                   'if m in __import__("sys").modules]')
+        parent = on_worker(os.getppid)
+        environment = on_worker(eval, '{k: __import__("os").environ.get(k) for k in '
+                                      '("OMP_NUM_THREADS", "PYTHONHASHSEED")}')
+        assert local_client_results_equal_serial(client)
+    assert imported == list(engine.WORKER_MODULES)
+    assert parent != os.getpid()  # not a child of this process (nor of a nanny here)
+    # What Dask's nanny sets before it spawns a worker, the forked ones have too.
+    seed = os.environ.get('PYTHONHASHSEED')
+    assert environment == {'OMP_NUM_THREADS': os.environ.get('OMP_NUM_THREADS', '1'),
+                           'PYTHONHASHSEED': '6640' if seed in (None, '0') else seed}
+
+
+def local_client_results_equal_serial(client):
+    """Return whether a tiny run on ``client`` gives the serial run's row."""
+    experiment = cluster_study.experiments()[sorted(cluster_study.experiments())[0]]
+    got = []
+    run_many([experiment], lambda e, _, r: got.append(r), through_ros=False, cluster=client,
+             progress=None, evaluate=cluster_study.evaluate)
+    return cluster_study.evaluate(experiment, runner.run_plain_loop(experiment)) == got[0]
+
+
+def test_the_fork_servers_environment_is_what_the_nanny_sets_before_it_spawns():
+    import dask
+    import distributed  # noqa: F401  (Dask's distributed.* defaults)
+    wanted = {k: os.environ.get(k, str(v))
+              for k, v in dask.config.get('distributed.nanny.pre-spawn-environ').items()}
+    got = engine.pre_spawn_environment()
+    assert got.pop('PYTHONHASHSEED') == os.environ.get('PYTHONHASHSEED', '6640')
+    assert got == wanted and got['OPENBLAS_NUM_THREADS'] == '1'
+    with dask.config.set({'distributed.nanny.pre-spawn-environ.FLEXARM_PROBE': 7}):
+        assert engine.pre_spawn_environment()['FLEXARM_PROBE'] == '7'  # a user's setting
+
+
+def test_worker_modules_of_studies():
+    from flexarm_control.experiments import arm6
+    assert study_runner.worker_modules([arm6]) == [
+        'flexarm_control.experiments.arm6', 'mujoco', 'flexarm_plants.mujoco_plant',
+        'matplotlib.pyplot']
+    bare = types.SimpleNamespace(STUDY='bare', WORKER_IMPORTS=('json',))  # not importable
+    assert study_runner.worker_modules([bare]) == ['json']
 
 
 def _worker_settings(client):
@@ -132,9 +185,9 @@ def test_several_studies_run_on_one_cluster_each_as_it_runs_alone(expected, tmp_
     from flexarm_control.cluster import engine
     started = []
 
-    def counted(workers, batch=True, start=engine.local_cluster):
+    def counted(workers, batch=True, preload=(), start=engine.local_cluster):
         started.append(workers)
-        return start(workers, batch)
+        return start(workers, batch, preload)
     monkeypatch.setattr(engine, 'local_cluster', counted)
     second = _second_tiny_study()
     seen = []

@@ -20,8 +20,10 @@ defines
   ``function(*args, path)`` drawing one figure (:func:`draw_figures`: the study's workers
   draw them side by side), with ``figures = figure_writer(figure_jobs)``;
 
-and optionally ``prepare(context, **selection)`` (work before the runs, e.g. the flywheel
-study's friction identification; ``context`` is a :class:`StudyRun` without wall time),
+and optionally ``WORKER_IMPORTS`` (modules its runs import beyond its own, which a local
+cluster's workers then import before they start), ``prepare(context, **selection)`` (work
+before the runs, e.g. the flywheel study's friction identification; ``context`` is a
+:class:`StudyRun` without wall time),
 ``RUN_OPTIONS`` (keyword arguments of :func:`~.ros_run.run_through_ros` the study's ROS
 runs need, e.g. ``{'command_path': 'mux'}``) and ``write_reports(experiment, evaluation,
 recording, output_dir)`` (``flexarm run``'s per-run files).
@@ -40,6 +42,7 @@ import json
 import math
 import os
 import time
+import types
 
 from flexarm_control.provenance import provenance
 
@@ -208,7 +211,7 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
         module = study_module(module)
     options = _split_selection(module, selection)
     os.makedirs(output_dir, exist_ok=True)
-    with open_client(cluster) as client:
+    with open_client(cluster, preload=worker_modules([module])) as client:
         context = StudyRun(output_dir, bool(through_ros), client, progress, layout)
         t0 = time.monotonic()
         prepare = _hook(module, 'prepare')
@@ -316,7 +319,7 @@ def run_studies(studies, output_dir, through_ros=True, cluster='local', progress
             raise ValueError(f'study {name} named twice')
         modules[name] = module
     results = {}
-    with open_client(cluster) as client:
+    with open_client(cluster, preload=worker_modules(modules.values())) as client:
         for name, module in modules.items():
             t0 = time.monotonic()
             results[name] = run_study(module, os.path.join(output_dir, name),
@@ -325,6 +328,23 @@ def run_studies(studies, output_dir, through_ros=True, cluster='local', progress
             if on_study is not None:
                 on_study(name, results[name], time.monotonic() - t0)
     return results
+
+
+def worker_modules(modules):
+    """
+    Return the modules the workers of these studies import (:func:`.engine.start_worker_server`).
+
+    Each study's module, what it names in ``WORKER_IMPORTS`` (modules its runs import
+    when they start, e.g. MuJoCo), and pyplot where it has figure jobs.
+    """
+    names = []
+    for module in modules:
+        if isinstance(module, types.ModuleType):  # a study may be any object with the hooks
+            names.append(module.__name__)
+        names += _hook(module, 'WORKER_IMPORTS', ())
+    if any(_hook(module, 'figure_jobs') is not None for module in modules):
+        names.append('matplotlib.pyplot')
+    return names
 
 
 def _run_result(evaluate, row, trace, experiment, recording):
