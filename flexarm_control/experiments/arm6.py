@@ -313,13 +313,14 @@ def tool_figure(laws, traces, path):
 def figure_jobs(rows, traces):
     """Return the study's figures as ``(file name, function, args)`` jobs."""
     laws = [law for law in LAWS if any(key[0] == law for key in traces)]
-    jobs = []
+    # The longest first (0.55 s against 0.33 s each): two workers draw the three in 0.66 s
+    # instead of 0.88 s (the cluster takes the jobs in this order).
+    jobs = [('arm6_tool_error_and_torque.png', tool_figure, (laws, traces))]
     for trajectory in TRAJECTORIES:
         runs = [(law, traces[(law, trajectory)]) for law in laws if (law, trajectory) in traces]
         if runs:
             jobs.append((f'arm6_{trajectory}_joint_errors.png', joint_error_figure,
                          (trajectory, runs)))
-    jobs.append(('arm6_tool_error_and_torque.png', tool_figure, (laws, traces)))
     return jobs
 
 
