@@ -370,3 +370,37 @@ def test_a_task_error_is_taken_from_each_form_as_completed_gives():
     cancelled = RuntimeError('cancelled')
     assert _task_error(cancelled) is cancelled              # a cancelled one
     assert 'without a result' in str(_task_error(None))
+
+
+def _busy_interval(seconds):
+    """Sleep; return this worker's pid and when the task ran (a task for the tests below)."""
+    import time
+    start = time.monotonic()
+    time.sleep(seconds)
+    return os.getpid(), start, time.monotonic()
+
+
+def _intervals(client, in_flight):
+    from flexarm_control.cluster import run_tasks
+    got = {}
+    run_tasks([(f'busy{i}', _busy_interval, (0.15,)) for i in range(4)],
+              lambda index, result: got.__setitem__(index, result), cluster=client,
+              progress=None, in_flight=in_flight)
+    return [got[i] for i in range(4)]
+
+
+def _overlapping(intervals):
+    spans = sorted((start, end) for _, start, end in intervals)
+    return sum(later[0] < earlier[1] for earlier, later in zip(spans, spans[1:]))
+
+
+def test_tasks_in_flight_bound_what_the_cluster_holds(local_client):
+    # One at a time: each task starts after the one before it has ended (the clocks are
+    # the same machine's monotonic clock, read in the two workers).
+    assert _overlapping(_intervals(local_client, 1)) == 0
+    # One per worker thread: the two workers run side by side, never more than two at once.
+    side_by_side = _intervals(local_client, 'threads')
+    assert _overlapping(side_by_side) >= 1
+    assert len({pid for pid, _, _ in side_by_side}) == 2
+    for _, start, end in side_by_side:
+        assert sum(s < end and start < e for _, s, e in side_by_side) <= 2

@@ -93,7 +93,7 @@ def _running(client):
 
 
 def run_tasks(tasks, on_result, cluster='local', progress=True, raise_failures=True,
-              label='runs'):
+              label='runs', in_flight=None):
     """
     Run tasks on a Dask cluster; hand each result to ``on_result`` as it completes.
 
@@ -114,6 +114,12 @@ def run_tasks(tasks, on_result, cluster='local', progress=True, raise_failures=T
         them).
     label : str
         The progress bar's label.
+    in_flight : int or 'threads', optional
+        At most this many tasks on the cluster at once (``'threads'``: one per worker
+        thread), the next submitted as one ends, so it goes to the first worker that is
+        free. Default: all at once, and the scheduler places them; it assigns tasks that
+        each have their own name to workers as they arrive, so with few long tasks (a
+        study's figures) one worker may still hold two while another idles.
 
     Returns
     -------
@@ -130,14 +136,25 @@ def run_tasks(tasks, on_result, cluster='local', progress=True, raise_failures=T
     try:
         with open_client(cluster) as client:
             futures = {}
-            for index, (name, function, args) in enumerate(tasks):
-                future = client.submit(function, *args, key=f'{name}-{uuid.uuid4().hex[:8]}',
-                                       pure=False)
-                futures[future] = (index, name)
+            waiting = iter(enumerate(tasks))
+
+            def submit():
+                for index, (name, function, args) in waiting:
+                    future = client.submit(function, *args,
+                                           key=f'{name}-{uuid.uuid4().hex[:8]}', pure=False)
+                    futures[future] = (index, name)
+                    return future
+                return None
+            limit = len(tasks) if in_flight is None else (
+                sum(client.nthreads().values()) if in_flight == 'threads' else int(in_flight))
+            first = [submit() for _ in range(max(1, min(limit, len(tasks))))]
             # Results come with their futures, fetched in the client's event loop as tasks
             # end (one blocking round trip per result cost 17 ms of client CPU a task here).
-            for future, result in as_completed(futures, with_results=True,
-                                               raise_errors=False):
+            completed = as_completed(first, with_results=True, raise_errors=False)
+            for future, result in completed:
+                following = submit()
+                if following is not None:
+                    completed.add(following)
                 index, name = futures.pop(future)
                 if future.status != 'finished':
                     failures.append(RunFailure(name, _one_line(_task_error(result))))

@@ -383,9 +383,10 @@ def draw_figures(jobs, output_dir, client=None):
             with open(paths[index], 'wb') as f:
                 f.write(data)
             remote.append(index)
+        # One at a time per worker: the next figure goes to the first worker that is free.
         run_tasks([(name, figure_bytes, (function, args)) for name, function, args in jobs],
                   write, cluster=client, progress=None, raise_failures=False,
-                  label='figures')
+                  label='figures', in_flight='threads')
     for index, (_, function, args) in enumerate(jobs):
         if index not in remote:
             function(*args, paths[index])
