@@ -18,6 +18,24 @@ import time
 __all__ = ['scheduler_and_workers']
 
 
+def _signal_group(proc, signum):
+    # The process (and its group) may have ended since it was polled.
+    try:
+        os.killpg(proc.pid, signum)
+    except ProcessLookupError:
+        pass
+
+
+def _written_address(scheduler_file):
+    # The scheduler creates the file, then writes it: a file that exists may still be
+    # empty or half written (seen under load), so it is read until it parses.
+    try:
+        with open(scheduler_file, encoding='utf-8') as f:
+            return json.load(f)['address']
+    except (OSError, ValueError, KeyError):
+        return None
+
+
 @contextlib.contextmanager
 def scheduler_and_workers(folder, workers=2, pythonpath=(), timeout=60.0, batch=True):
     """
@@ -58,12 +76,12 @@ def scheduler_and_workers(folder, workers=2, pythonpath=(), timeout=60.0, batch=
          '--port', '0', '--no-dashboard', '--scheduler-file', scheduler_file], **quiet)]
     try:
         end = time.monotonic() + timeout
-        while not os.path.exists(scheduler_file):
+        address = None
+        while address is None:
             if time.monotonic() > end or procs[0].poll() is not None:
                 raise RuntimeError('the dask scheduler did not start')
             time.sleep(0.05)
-        with open(scheduler_file) as f:
-            address = json.load(f)['address']
+            address = _written_address(scheduler_file)
         for _ in range(workers):
             procs.append(subprocess.Popen(
                 [sys.executable, '-m', 'distributed.cli.dask_worker', address,
@@ -73,10 +91,10 @@ def scheduler_and_workers(folder, workers=2, pythonpath=(), timeout=60.0, batch=
     finally:
         for proc in reversed(procs):
             if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGTERM)
+                _signal_group(proc, signal.SIGTERM)
         for proc in procs:
             try:
                 proc.wait(30)
             except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
+                _signal_group(proc, signal.SIGKILL)
                 proc.wait()
