@@ -141,12 +141,13 @@ def cmd_run(args):
 
 def cmd_study(args):
     from flexarm_control.cluster.engine import prepare_workers
-    from flexarm_control.experiments import study_module
-    from flexarm_control.experiments.study import run_studies, run_study, worker_modules
+    from flexarm_control.experiments import study_module, worker_modules
     names = list(dict.fromkeys(args.study))  # a study named twice runs once
-    # The workers' fork server imports while this process starts the scheduler.
-    prepare_workers(args.cluster, worker_modules([study_module(name) for name in names]))
+    # First: the workers' fork server imports while this process imports and starts the
+    # scheduler (0.5 s sooner than after the study modules' imports).
+    prepare_workers(args.cluster, worker_modules(names))
     from flexarm_control.experiments.ros_run import RunError
+    from flexarm_control.experiments.study import run_studies, run_study
     output = _output_folder(args, f'study-{"-".join(names)}')
     if output is None:
         return 2
@@ -395,7 +396,7 @@ def _add_replay_commands(sub):
 
 def build_parser():
     from flexarm_control.experiments import STUDIES
-    from flexarm_control.experiments.ros_run import COMMAND_PATHS, LAYOUTS
+    from flexarm_control.experiments.ros_run_options import COMMAND_PATHS, LAYOUTS
     parser = argparse.ArgumentParser(
         prog='flexarm', description=__doc__.split('\n\n')[0],
         epilog='`flexarm list` prints the experiment names.')

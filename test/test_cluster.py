@@ -111,12 +111,13 @@ def test_the_fork_servers_environment_is_what_the_nanny_sets_before_it_spawns():
 
 
 def test_worker_modules_of_studies():
-    from flexarm_control.experiments import arm6
-    assert study_runner.worker_modules([arm6]) == [
-        'flexarm_control.experiments.arm6', 'mujoco', 'flexarm_plants.mujoco_plant',
-        'matplotlib.pyplot']
-    bare = types.SimpleNamespace(STUDY='bare', WORKER_IMPORTS=('json',))  # not importable
-    assert study_runner.worker_modules([bare]) == ['json']
+    from flexarm_control.experiments import arm6, cmm, worker_modules
+    wanted = ['flexarm_control.experiments.arm6', 'mujoco', 'flexarm_plants.mujoco_plant',
+              'flexarm_control.experiments.cmm', 'matplotlib.pyplot']
+    assert worker_modules(['arm6', 'cmm']) == wanted  # by name, nothing imported
+    assert study_runner.worker_modules([arm6, cmm]) == wanted  # by module, the same
+    bare = types.SimpleNamespace(STUDY='arm6')  # a study object, not a module
+    assert study_runner.worker_modules([bare]) == wanted[1:3]
 
 
 def _worker_settings(client):

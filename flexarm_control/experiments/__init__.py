@@ -16,6 +16,25 @@ STUDIES = {
     'arm6': 'flexarm_control.experiments.arm6',
 }
 
+#: What a study's runs import beyond its module (MuJoCo, imported when a plant is built): a
+#: local cluster's fork server imports it, once, before the first run (:func:`worker_modules`).
+WORKER_IMPORTS = {'arm6': ('mujoco', 'flexarm_plants.mujoco_plant')}
+
+
+def worker_modules(studies):
+    """
+    Return what a local cluster's workers import before the runs of these studies.
+
+    Each study's module, what its runs import (:data:`WORKER_IMPORTS`) and pyplot (every
+    study draws figures), from the command-line names alone: ``flexarm study`` starts the
+    workers' fork server with them before it imports anything else
+    (:func:`flexarm_control.cluster.engine.start_worker_server`).
+    """
+    names = []
+    for study in studies:
+        names += [STUDIES[study], *WORKER_IMPORTS.get(study, ())]
+    return names + ['matplotlib.pyplot']
+
 
 def study_module(study):
     """Import a study's module by its command-line name (or its ``Experiment.study``)."""

@@ -33,8 +33,6 @@ from flexarm_control.trajectories.arm6 import (
     cartesian_circle, JOINT_NAMES, joint_out_and_back, MODEL_FILE, TOOL_SITE, TRAJECTORIES)
 
 STUDY = 'arm6'
-#: What each run imports beyond this module (a local cluster's workers import it first).
-WORKER_IMPORTS = ('mujoco', 'flexarm_plants.mujoco_plant')
 LAWS = ('pid', 'tarokh', 'dic', 'ddic')
 LAW_TITLES = {'pid': 'PID', 'tarokh': 'Tarokh', 'dic': 'DIC', 'ddic': 'DDIC'}
 PLANT_CONFIG = 'arm6_plant.yaml'

@@ -47,6 +47,8 @@ import time
 
 import yaml
 
+from flexarm_control.experiments.ros_run_options import (  # noqa: F401 (here as before)
+    COMMAND_PATHS, LAYOUTS, MODES)
 from flexarm_control.experiments.runner import (
     build_plant, initial_position, reference_trajectory, resolved_parameters, sample_count,
     SIMULATOR_NODE)
@@ -61,8 +63,6 @@ RECORDED_TOPICS = (
     ('/flexarm/node_parameters', 'std_msgs/msg/String'),
 )
 COUPLING_TORQUE = ('/coupling_torque', 'flexarm_msgs/msg/CouplingTorque')
-LAYOUTS = ('isolated', 'controllers', 'shared')
-MODES = ('lockstep', 'realtime')
 RECORDER = 'bag_recorder'
 TRAJECTORY_PUBLISHER = 'trajectory_publisher'
 SCHEDULE_FILE = 'applied_commands.csv'
@@ -75,7 +75,6 @@ MODULES = {
     'bag_recorder': 'flexarm_control.nodes.bag_recorder',
     'command_mux': 'flexarm_control.nodes.command_mux',
 }
-COMMAND_PATHS = ('direct', 'mux', 'float64_multi_array', 'float64')
 # Per-joint command topics of the unstamped direct paths ({joint}: the joint's name).
 DIRECT_TOPICS = {'float64_multi_array': '/{joint}_effort_controller/commands',
                  'float64': '/{joint}/effort_command'}

@@ -20,10 +20,8 @@ defines
   ``function(*args, path)`` drawing one figure (:func:`draw_figures`: the study's workers
   draw them side by side), with ``figures = figure_writer(figure_jobs)``;
 
-and optionally ``WORKER_IMPORTS`` (modules its runs import beyond its own, which a local
-cluster's workers then import before they start), ``prepare(context, **selection)`` (work
-before the runs, e.g. the flywheel study's friction identification; ``context`` is a
-:class:`StudyRun` without wall time),
+and optionally ``prepare(context, **selection)`` (work before the runs, e.g. the flywheel
+study's friction identification; ``context`` is a :class:`StudyRun` without wall time),
 ``RUN_OPTIONS`` (keyword arguments of :func:`~.ros_run.run_through_ros` the study's ROS
 runs need, e.g. ``{'command_path': 'mux'}``) and ``write_reports(experiment, evaluation,
 recording, output_dir)`` (``flexarm run``'s per-run files).
@@ -334,14 +332,15 @@ def worker_modules(modules):
     """
     Return the modules the workers of these studies import (:func:`.engine.start_worker_server`).
 
-    Each study's module, what it names in ``WORKER_IMPORTS`` (modules its runs import
-    when they start, e.g. MuJoCo), and pyplot where it has figure jobs.
+    Each study's module and what its runs import (:data:`flexarm_control.experiments.
+    WORKER_IMPORTS`, by its ``STUDY`` name), and pyplot where one has figure jobs.
     """
+    from flexarm_control.experiments import WORKER_IMPORTS
     names = []
     for module in modules:
         if isinstance(module, types.ModuleType):  # a study may be any object with the hooks
             names.append(module.__name__)
-        names += _hook(module, 'WORKER_IMPORTS', ())
+        names += WORKER_IMPORTS.get(_hook(module, 'STUDY'), ())
     if any(_hook(module, 'figure_jobs') is not None for module in modules):
         names.append('matplotlib.pyplot')
     return names
