@@ -405,3 +405,34 @@ def test_tasks_in_flight_bound_what_the_cluster_holds(local_client):
     assert len({pid for pid, _, _ in side_by_side}) == 2
     for _, start, end in side_by_side:
         assert sum(s < end and start < e for _, s, e in side_by_side) <= 2
+
+
+def test_ctrl_c_ends_a_study_and_its_local_workers_without_their_tracebacks(tmp_path):
+    # Ctrl-C signals the terminal's whole foreground process group: the command closes the
+    # cluster and exits 130; the workers forked for it ignore the signal, so they neither
+    # print Dask's KeyboardInterrupt tracebacks nor outlive the command.
+    import subprocess
+    import sys
+    import time
+    command = subprocess.Popen(
+        [sys.executable, '-m', 'flexarm_control.cli', 'study', 'cmm', '--plain', '--cluster',
+         'local:2', '--output', str(tmp_path / 'study')], stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        first = command.stdout.readline()  # the first run's progress line: mid-study
+        assert first.startswith('[1/'), first
+        os.killpg(command.pid, signal.SIGINT)
+        _, stderr = command.communicate(timeout=60)
+    finally:
+        if command.poll() is None:
+            os.killpg(command.pid, signal.SIGKILL)
+    assert command.returncode == 130, stderr
+    assert 'Traceback' not in stderr and 'interrupted' in stderr
+    end = time.monotonic() + 20
+    while True:  # every process of the group (fork server, workers) ends
+        try:
+            os.killpg(command.pid, 0)
+        except ProcessLookupError:
+            break
+        assert time.monotonic() < end, 'a process of the study outlived it'
+        time.sleep(0.1)

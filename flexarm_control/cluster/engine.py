@@ -23,9 +23,11 @@ __all__ = ['ClusterError', 'parse_cluster', 'open_client', 'local_cluster', 'bat
 DEFAULT_CLUSTER = 'local'
 #: The Dask settings of flexarm's local cluster (in ``config/cluster/``).
 BATCH_CONFIG_FILE = 'dask-batch.yaml'
-#: What every local worker imports before its first task: Dask's worker and a run's task
-#: (the plants, the laws, the plain loop). The fork server imports them once.
-WORKER_MODULES = ('distributed', 'flexarm_control.experiments.execution')
+#: What every local worker imports before its first task: SIGINT ignored (the command
+#: handles Ctrl-C, :mod:`.worker_process`), Dask's worker and a run's task (the plants, the
+#: laws, the plain loop). The fork server imports them once.
+WORKER_MODULES = ('flexarm_control.cluster.worker_process', 'distributed',
+                  'flexarm_control.experiments.execution')
 _LOCAL = re.compile(r'^local(?::(\d+))?$')
 _ADDRESS = re.compile(r'^(tcp|tls|inproc)://[^\s]+:\d+$')
 
