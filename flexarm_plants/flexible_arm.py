@@ -40,9 +40,9 @@ import math
 
 import numpy as np
 
-from flexarm_plants.kernels import arm_substeps, constants
+from flexarm_plants.kernels import arm_substeps, constants, encoder_reading
 from flexarm_plants.plant_interface import (
-    is_real_number, NoiseStream, param, Plant, PlantParams, round_half_even)
+    is_real_number, NoiseStream, param, Plant, PlantParams)
 
 #: Stiffness of the link, N m/rad (the paper: c = 1.584, "perfectly known").
 STIFFNESS = 1.584
@@ -316,8 +316,7 @@ class FlexibleArm(Plant):
             ``coupling_torque``: the strain-gauge ``Gamma`` (plus the sample's noise).
 
         """
-        step = self._params.encoder_step
-        return ((round_half_even(self._qm / step) * step,), None, (self._applied,),
+        return ((encoder_reading(self._qm, self._params.encoder_step),), None, (self._applied,),
                 (self.coupling_torque() + self._gauge_noise,))
 
     def true_values(self):

@@ -23,9 +23,9 @@ import math
 import numpy as np
 import yaml
 
-from flexarm_plants.kernels import constants, drive_limit, flywheel_sample
+from flexarm_plants.kernels import constants, drive_limit, encoder_reading, flywheel_sample
 from flexarm_plants.plant_interface import (
-    NoiseStream, param, Plant, PlantParams, round_half_even, SensorReading)
+    NoiseStream, param, Plant, PlantParams, SensorReading)
 
 #: The words of a pair field's message.
 _PAIR = '(joint1, joint2)'
@@ -381,7 +381,7 @@ class FlywheelRig(Plant):
         # Rounded to the nearest step, half to even (as numpy.round); kernels.flywheel_sample
         # reads it so after each sample.
         step = self._params.encoder_step
-        return round_half_even(q1 / step) * step, round_half_even(q2 / step) * step
+        return encoder_reading(q1, step), encoder_reading(q2, step)
 
     def _acceleration(self, q1, q2, v1, v2, u1, u2):
         a1, a2 = u1, u2

@@ -28,7 +28,7 @@ import math
 import os
 
 __all__ = ['BACKEND', 'constants', 'drive_limit', 'flywheel_substeps', 'flywheel_sample',
-           'arm_substeps', 'linear_zoh_step', 'round_half_even']
+           'arm_substeps', 'linear_zoh_step', 'round_half_even', 'encoder_reading']
 
 
 def _compiled_module():
@@ -166,6 +166,11 @@ def round_half_even(x):
     return rounded if rounded != 0.0 else math.copysign(0.0, x)
 
 
+def encoder_reading(angle, step):
+    """Return an encoder's reading of ``angle``: the nearest multiple of ``step``, ties to even."""
+    return round_half_even(angle / step) * step
+
+
 def drive_limit(command, velocity, limit, no_load_speed):
     """
     Return the torque a drive applies for ``command`` at ``velocity`` (one joint).
@@ -218,7 +223,7 @@ def flywheel_sample(q1, q2, v1, v2, e1, e2, command1, command2, c):
     q1, q2, v1, v2 = flywheel_substeps(q1, q2, v1, v2, u1, u2, c)  # reads c[:19]
     g, step = c[23], c[24]
     return (q1, q2, v1, v2, u1, u2, e1 + g * (u1 - e1), e2 + g * (u2 - e2),
-            round_half_even(q1 / step) * step, round_half_even(q2 / step) * step)
+            encoder_reading(q1, step), encoder_reading(q2, step))
 
 
 # ---------------------------------------------------------------- flexible arm

@@ -29,8 +29,6 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from flexarm_plants.kernels import round_half_even  # noqa: F401 (the plants' rounding)
-
 
 @dataclass(frozen=True)
 class SensorReading:
