@@ -144,7 +144,7 @@ def cmd_study(args):
     from flexarm_control.experiments import study_module, worker_modules
     names = list(dict.fromkeys(args.study))  # a study named twice runs once
     # First: the workers' fork server imports while this process imports and starts the
-    # scheduler (0.5 s sooner than after the study modules' imports).
+    # scheduler (started 0.13 s sooner than after the study modules' imports).
     prepare_workers(args.cluster, worker_modules(names))
     from flexarm_control.experiments.ros_run import RunError
     from flexarm_control.experiments.study import run_studies, run_study

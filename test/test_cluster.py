@@ -115,9 +115,10 @@ def test_worker_modules_of_studies():
     wanted = ['flexarm_control.experiments.arm6', 'mujoco', 'flexarm_plants.mujoco_plant',
               'flexarm_control.experiments.cmm', 'matplotlib.pyplot']
     assert worker_modules(['arm6', 'cmm']) == wanted  # by name, nothing imported
-    assert study_runner.worker_modules([arm6, cmm]) == wanted  # by module, the same
-    bare = types.SimpleNamespace(STUDY='arm6')  # a study object, not a module
-    assert study_runner.worker_modules([bare]) == wanted[1:3]
+    assert study_runner._worker_preload([arm6, cmm]) == wanted  # run_study's, the same
+    # A study that is not registered (tests' tiny ones): its runs import what they need.
+    assert study_runner._worker_preload([cluster_study, types.SimpleNamespace()]) == []
+    assert worker_modules([]) == []
 
 
 def _worker_settings(client):

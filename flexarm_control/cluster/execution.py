@@ -7,6 +7,7 @@ scheduler, so the results are those of a serial run. Nothing here knows what a t
 (:mod:`flexarm_control.experiments.execution` makes one of each run).
 """
 
+import collections
 from dataclasses import dataclass
 import math
 import time
@@ -136,15 +137,16 @@ def run_tasks(tasks, on_result, cluster='local', progress=True, raise_failures=T
     try:
         with open_client(cluster) as client:
             futures = {}
-            waiting = iter(enumerate(tasks))
+            waiting = collections.deque(enumerate(tasks))
 
-            def submit():
-                for index, (name, function, args) in waiting:
-                    future = client.submit(function, *args,
-                                           key=f'{name}-{uuid.uuid4().hex[:8]}', pure=False)
-                    futures[future] = (index, name)
-                    return future
-                return None
+            def submit():  # the next task, or None when none is left
+                if not waiting:
+                    return None
+                index, (name, function, args) = waiting.popleft()
+                future = client.submit(function, *args, key=f'{name}-{uuid.uuid4().hex[:8]}',
+                                       pure=False)
+                futures[future] = (index, name)
+                return future
             limit = len(tasks) if in_flight is None else (
                 sum(client.nthreads().values()) if in_flight == 'threads' else int(in_flight))
             first = [submit() for _ in range(max(1, min(limit, len(tasks))))]

@@ -26,14 +26,14 @@ def worker_modules(studies):
     Return what a local cluster's workers import before the runs of these studies.
 
     Each study's module, what its runs import (:data:`WORKER_IMPORTS`) and pyplot (every
-    study draws figures), from the command-line names alone: ``flexarm study`` starts the
-    workers' fork server with them before it imports anything else
-    (:func:`flexarm_control.cluster.engine.start_worker_server`).
+    study draws figures; nothing for no study), from the command-line names alone:
+    ``flexarm study`` starts the workers' fork server with them before it imports anything
+    else (:func:`flexarm_control.cluster.engine.start_worker_server`).
     """
     names = []
     for study in studies:
         names += [STUDIES[study], *WORKER_IMPORTS.get(study, ())]
-    return names + ['matplotlib.pyplot']
+    return names + ['matplotlib.pyplot'] if names else []
 
 
 def study_module(study):

@@ -40,7 +40,6 @@ import json
 import math
 import os
 import time
-import types
 
 from flexarm_control.provenance import provenance
 
@@ -209,7 +208,7 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
         module = study_module(module)
     options = _split_selection(module, selection)
     os.makedirs(output_dir, exist_ok=True)
-    with open_client(cluster, preload=worker_modules([module])) as client:
+    with open_client(cluster, preload=_worker_preload([module])) as client:
         context = StudyRun(output_dir, bool(through_ros), client, progress, layout)
         t0 = time.monotonic()
         prepare = _hook(module, 'prepare')
@@ -317,7 +316,7 @@ def run_studies(studies, output_dir, through_ros=True, cluster='local', progress
             raise ValueError(f'study {name} named twice')
         modules[name] = module
     results = {}
-    with open_client(cluster, preload=worker_modules(modules.values())) as client:
+    with open_client(cluster, preload=_worker_preload(modules.values())) as client:
         for name, module in modules.items():
             t0 = time.monotonic()
             results[name] = run_study(module, os.path.join(output_dir, name),
@@ -328,22 +327,12 @@ def run_studies(studies, output_dir, through_ros=True, cluster='local', progress
     return results
 
 
-def worker_modules(modules):
-    """
-    Return the modules the workers of these studies import (:func:`.engine.start_worker_server`).
-
-    Each study's module and what its runs import (:data:`flexarm_control.experiments.
-    WORKER_IMPORTS`, by its ``STUDY`` name), and pyplot where one has figure jobs.
-    """
-    from flexarm_control.experiments import WORKER_IMPORTS
-    names = []
-    for module in modules:
-        if isinstance(module, types.ModuleType):  # a study may be any object with the hooks
-            names.append(module.__name__)
-        names += WORKER_IMPORTS.get(_hook(module, 'STUDY'), ())
-    if any(_hook(module, 'figure_jobs') is not None for module in modules):
-        names.append('matplotlib.pyplot')
-    return names
+def _worker_preload(modules):
+    # What a local cluster's workers import first (experiments.worker_modules) for the
+    # registered studies among these; any other study's runs import what they need.
+    from flexarm_control.experiments import STUDIES, worker_modules
+    return worker_modules([name for name in (_hook(module, 'STUDY') for module in modules)
+                           if name in STUDIES])
 
 
 def _run_result(evaluate, row, trace, experiment, recording):
