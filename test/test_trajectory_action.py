@@ -2,12 +2,19 @@
 The trajectory_action node with a real action client, as MoveIt's controller manager uses it.
 
 The 6-joint arm (PUMA 560, ``mujoco`` plant) runs in lockstep on simulated time (the
-simulator waits for every controller's command, so nothing here depends on the machine's
-speed or load) with the laws designed for 10 ms (``config/arm6_pid_10ms.yaml``), six
-joint controllers in one process, ``trajectory_action`` named ``arm_controller`` and the
-bag recorder; an rclpy ``ActionClient`` sends FollowJointTrajectory goals to
+simulator waits for every controller's command, so the control loop does not depend on the
+machine's speed or load) with the laws designed for 10 ms (``config/arm6_pid_10ms.yaml``),
+six joint controllers in one process, ``trajectory_action`` named ``arm_controller`` and
+the bag recorder; an rclpy ``ActionClient`` sends FollowJointTrajectory goals to
 ``/arm_controller/follow_joint_trajectory``. Timeouts are wall-clock bounds only a hung
 process reaches; what is asserted are results, tolerances and positions.
+
+The simulator does not wait for ``trajectory_action`` or for this client: a goal, a cancel
+or a query reaches the arm as many simulated samples after the client decided it as the
+machine's load makes it (lockstep runs about ten times faster than real time here, so 50 ms
+of wall time are half a second of the arm's). Nothing asserted depends on that delay: the
+moves that are interrupted are slow (8 s), a hold is compared with the measured positions
+the node reported, and a query's time is taken from the trajectory's own start.
 
 Needs control_msgs (``bash ../shared/ros2-tools/install.sh``); skipped without it.
 """
@@ -51,11 +58,11 @@ STEP = np.array([0.4, -0.3, 0.4, 0.3, -0.3, 0.5])
 # smallest move (0.3 rad), so a goal that is not reached cannot pass for one.
 GOAL_TOLERANCE = 5e-3
 # A hold (cancel, abort) is the measured position at that instant with zero velocity, as
-# joint_trajectory_controller holds. Measured after a cancel at ~0.3 rad/s: the joints
-# overshoot it by up to 8 mrad while braking, stick in the model's dry friction for 1-2 s
-# until the integral breaks them free, and are back within 1 mrad 4 s after the cancel.
-# 20 mrad bounds that overshoot with margin and is 5 times less than what is left of the
-# moves when they are stopped (> 0.1 rad).
+# joint_trajectory_controller holds. Measured after a cancel at ~0.3 rad/s (a 4 s move):
+# the joints overshoot it by up to 8 mrad while braking, stick in the model's dry friction
+# for 1-2 s until the integral breaks them free, and are back within 1 mrad 4 s after the
+# cancel. 20 mrad bounds that overshoot with margin and is 5 times less than what is left
+# of the moves when they are stopped (> 0.1 rad).
 HOLD_TOLERANCE = 0.02
 HOLD_WINDOW = 400  # samples (4 s) watched after a hold
 WALL_TIMEOUT = 300.0  # s: only a hung process reaches it
@@ -110,7 +117,9 @@ class Arm:
                 'flexarm_control.nodes.trajectory_action', '--ros-args',
                 '-r', '__node:=arm_controller', '-p', 'use_sim_time:=true',
                 '-p', f'joints:=[{",".join(JOINTS)}]', '-p', 'qos_profile:=lockstep',
-                '-p', 'constraints.goal_time:=1.0'], env),
+                '-p', 'constraints.goal_time:=1.0',
+                # 100 Hz of wall time: lockstep runs a 2 s move in about 0.2 s of it.
+                '-p', 'feedback_rate:=100.0'], env),
             'simulator': CapturedProcess(py + [
                 'flexarm_plants.nodes.plant_simulator', '--ros-args',
                 '--params-file', config_path('arm6_plant.yaml'),
@@ -125,8 +134,11 @@ class Arm:
         self.executor.add_node(self.node)
         self.client = ActionClient(self.node, FollowJointTrajectory, ACTION)
         self.states = []  # (stamp ns, feedback positions, reference positions, efforts)
+        # Deep: a hold is looked up among the states reported since a cancel was sent,
+        # and this process may take them seconds of simulated time late.
         self.node.create_subscription(JointTrajectoryControllerState,
-                                      '/arm_controller/controller_state', self._on_state, 100)
+                                      '/arm_controller/controller_state', self._on_state,
+                                      10000)
         # Keep-last 1: the newest simulated time, however far the states queue lags behind.
         self.clock_ns = None
         self.node.create_subscription(Clock, '/clock', self._on_clock, 1)
@@ -151,8 +163,8 @@ class Arm:
         """
         Take the states up to the simulated time /clock says now; return how many there are.
 
-        On a loaded machine this process can fall behind the states (queued, keep-last
-        100): the last one taken is then an old one. A result or a feedback is later than
+        On a loaded machine this process can fall behind the states (queued): the last one
+        taken is then an old one. A result or a feedback is later than
         the states queued before it, so "now" is read from /clock, which keeps no backlog.
         """
         assert self.spin(lambda: self.clock_ns is not None), self.logs()
@@ -297,23 +309,30 @@ def test_unknown_joints_and_malformed_goals_are_rejected(arm):
 
 
 def test_cancel_mid_move_holds_the_arm(arm):
-    trajectory, target = _move_goal(arm, STEP, duration=4.0)
+    # 8 s: the cancel reaches the node some simulated time after it is sent (the machine's
+    # load sets how long); the move must still be on its way then.
+    trajectory, target = _move_goal(arm, STEP, duration=8.0)
     feedback = []
     handle = arm.send(trajectory, feedback=feedback.append)
     assert handle.accepted
     assert arm.spin(lambda: feedback and _since_start(feedback[-1]) > 1.5), arm.logs()
-    at_cancel = arm.position()
+    arm.position()
+    sent = len(arm.states) - 1
     cancel = handle.cancel_goal_async()
     assert arm.spin(cancel.done)
     result = arm.result(handle)
     assert result.status == 5  # CANCELED
     n0 = arm.caught_up()
     _assert_holds(arm, n0, target)
-    assert np.all(np.abs(arm.states[-1][2] - at_cancel) < HOLD_TOLERANCE)
+    # The hold is the arm's measured position when the node took the cancel: one of the
+    # positions it reported from the moment the cancel was sent, exactly.
+    held = arm.states[-1][2]
+    assert any(np.array_equal(s[1], held) for s in arm.states[sent:n0]), \
+        (held, arm.states[sent][1], arm.states[n0 - 1][1])
 
 
 def test_a_second_goal_preempts_the_first(arm):
-    first, _ = _move_goal(arm, -STEP, duration=4.0)
+    first, _ = _move_goal(arm, -STEP, duration=8.0)  # still moving when the second comes
     feedback = []
     one = arm.send(first, feedback=feedback.append)
     assert one.accepted
@@ -335,13 +354,17 @@ def test_a_second_goal_preempts_the_first(arm):
 
 def test_query_state_and_the_topic_interface(arm):
     start = arm.position()
+    before, held = len(arm.states), arm.states[-1][2]
     target = start - STEP / 2
     trajectory = rest_to_rest(start, target, 2.0)
     arm.topic.publish(trajectory)
-    assert arm.spin(lambda: np.abs(arm.states[-1][2] - start).max() > 1e-3), arm.logs()
+
+    def moved():  # the stamp of the first reference off the previous hold
+        return next((s[0] for s in arm.states[before:] if np.abs(s[2] - held).max() > 1e-3),
+                    None)
+    assert arm.spin(lambda: moved() is not None), arm.logs()
     assert arm.query.wait_for_service(timeout_sec=30)
-    arm.caught_up()
-    stamp = arm.states[-1][0] + 500_000_000
+    stamp = moved() + 500_000_000  # half a second into the trajectory, however late we are
     request = QueryTrajectoryState.Request()
     request.time.sec, request.time.nanosec = divmod(stamp, 1_000_000_000)
     future = arm.query.call_async(request)

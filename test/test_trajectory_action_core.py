@@ -254,6 +254,33 @@ def test_goals_wait_for_the_controllers_states_on_the_same_clock():
     m.check(goal(), int(1.5 * S))
     with pytest.raises(GoalRejected, match='use_sim_time'):
         m.check(goal(), 1_800_000_000 * S)  # a wall-clock node against simulated stamps
+    m.update(sample(1_800_000_000.0, [0] * 3, [0] * 3))
+    with pytest.raises(GoalRejected, match=r'-1799999900\.0 s from'):
+        m.check(goal(), 100 * S)  # a node on /clock against wall-clock stamps
+
+
+def test_a_node_clock_lagging_the_stamps_times_goals_on_the_stamps():
+    # Measured beside the test suite: the node's /clock 5.9 s of simulated time behind the
+    # controller states it was taking. A goal stamped 0 starts at the newest stamp then, so
+    # its end is judged when the controllers reach it, not 5.9 s early.
+    m = machine(goal_pos=0.01, goal_time=1.0)
+    m.update(sample(10.0, [0] * 3, [0] * 3))
+    clock = int(4.1 * S)
+    assert m.now_ns(clock) == 10 * S
+    g = goal(times=(0.5, 2.0), positions=[[0.5] * 3, [1.0] * 3])
+    m.check(g, clock)  # accepted: lag, not another time base
+    m.start(g, clock, 'g1')
+    # The controllers are half-way at 11 s (their end is 12 s): still moving, not judged
+    # against the last point, where a start at the clock's 4.1 s had aborted it already.
+    assert m.update(sample(11.0, [0.75] * 3, [0.74] * 3)).outcomes == []
+    assert m.feedback()[1] == pytest.approx(1.0)
+    done = m.update(sample(12.0, [1.0] * 3, [0.995] * 3)).outcomes
+    assert [o.status for o in done] == ['succeeded']
+    later = machine()
+    assert later.now_ns(2 * S) == 2 * S  # a clock ahead of the stamps is "now" itself
+    stamped = goal(stamp=5 * S, times=(1.0,), positions=[[1.0] * 3])
+    with pytest.raises(GoalRejected, match='ends in the past'):
+        m.check(stamped, clock)  # ended at 6 s, before the controllers' 12 s
 
 
 def test_query_state_samples_the_trajectory_between_its_start_and_end():

@@ -189,7 +189,7 @@ class TrajectoryActionNode(Node):
         self._defaults = default_tolerances(self.joints, trajectory, goal, stopped, goal_time)
 
     # -- inputs -------------------------------------------------------------------------
-    def _now_ns(self):
+    def _clock_ns(self):
         return self.get_clock().now().nanoseconds
 
     def _on_state(self, joint, msg):
@@ -236,17 +236,17 @@ class TrajectoryActionNode(Node):
     def _on_topic(self, msg):
         goal = goal_from_msg(msg)
         try:
-            self.core.check(goal, self._now_ns())
+            self.core.check(goal, self._clock_ns())
         except GoalRejected as exc:
             self.get_logger().error(f'~/joint_trajectory refused: {exc}')
             return
-        self._apply(self.core.replace(goal, self._now_ns()))
+        self._apply(self.core.replace(goal, self._clock_ns()))
         self.get_logger().info(f'~/joint_trajectory: {len(msg.points)} points sent')
 
     # -- the action ---------------------------------------------------------------------
     def _on_goal(self, request):
         try:
-            self.core.check(goal_from_msg(request.trajectory), self._now_ns())
+            self.core.check(goal_from_msg(request.trajectory), self._clock_ns())
         except GoalRejected as exc:
             self.get_logger().error(f'goal rejected: {exc}')
             return GoalResponse.REJECT
@@ -262,7 +262,7 @@ class TrajectoryActionNode(Node):
             self.get_logger().error(why)
         goal_id = bytes(goal_handle.goal_id.uuid)
         future = Future()
-        decision = self.core.start(goal_from_msg(request.trajectory), self._now_ns(),
+        decision = self.core.start(goal_from_msg(request.trajectory), self._clock_ns(),
                                    goal_id, tolerances)
         self._futures[goal_id] = (goal_handle, future)
         self._apply(decision)

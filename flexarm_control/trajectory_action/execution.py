@@ -41,9 +41,15 @@ OLD_HEADER_TIMESTAMP = -3
 PATH_TOLERANCE_VIOLATED = -4
 GOAL_TOLERANCE_VIOLATED = -5
 
-#: A goal is refused while this node's clock and the controllers' measurement stamps are
-#: further apart than this (s): one of them follows /clock and the other does not.
+#: A goal is refused while this node's clock is further ahead of the controllers' newest
+#: measurement stamp than this (s): the node is on wall time and the controllers on /clock,
+#: or they have stopped reporting.
 MAX_CLOCK_OFFSET = 5.0
+#: ... or further behind it than this (s): the node is on /clock and the controllers on
+#: wall time. Behind by less is only lag: a loaded node takes its /clock (best effort,
+#: keep-last 1) late; measured 5.9 s of simulated time behind the stamps it was taking, in
+#: lockstep beside the test suite. Goals are timed on the stamps then (:meth:`now_ns`).
+MAX_CLOCK_LAG = 3600.0
 #: Stamps gathered at once waiting for every joint's state.
 PENDING_LIMIT = 64
 
@@ -194,29 +200,43 @@ class TrajectoryExecution:
         """Whether a trajectory is being followed and judged (not holding)."""
         return self._running is not None and not self._running.holding
 
-    def check(self, goal, now_ns):
+    def now_ns(self, clock_ns):
         """
-        Raise :class:`GoalRejected` if ``goal`` cannot be accepted at ``now_ns``.
+        Return the time a goal received now starts at: ``clock_ns``, never before the stamp.
 
-        Besides joint_trajectory_controller's checks: the controllers must have reported
-        (their measured positions fill a partial goal and a hold), on this node's clock.
+        The controllers start a goal stamped 0 at their first measurement after they
+        receive it, so "now" is the newest of this node's clock and the controllers' newest
+        measurement stamp taken: a clock that lags the stamps (a loaded node reads /clock
+        late) would start the goal in the controllers' past and judge its end early.
         """
-        validate(goal, self.joints, now_ns, self.allow_partial_joints_goal,
+        if self.latest is None:
+            return clock_ns
+        return max(clock_ns, self.latest.stamp_ns)
+
+    def check(self, goal, clock_ns):
+        """
+        Raise :class:`GoalRejected` if ``goal`` cannot be accepted at ``clock_ns``.
+
+        ``clock_ns`` is this node's clock. Besides joint_trajectory_controller's checks:
+        the controllers must have reported (their measured positions fill a partial goal
+        and a hold), on the node's time base (``use_sim_time`` alike).
+        """
+        validate(goal, self.joints, self.now_ns(clock_ns), self.allow_partial_joints_goal,
                  self.allow_nonzero_velocity_at_trajectory_end)
         if self.latest is None:
             raise GoalRejected('No state from the joint controllers yet (their '
                                '~/controller_state): they must be answering measurements '
                                '(hold_without_reference: true, or a reference) before a goal.')
-        offset = (now_ns - self.latest.stamp_ns) * 1e-9
-        if abs(offset) > MAX_CLOCK_OFFSET:
+        offset = (clock_ns - self.latest.stamp_ns) * 1e-9
+        if offset > MAX_CLOCK_OFFSET or -offset > MAX_CLOCK_LAG:
             raise GoalRejected(
                 f"This node's clock is {offset:+.1f} s from the controllers' measurement "
                 'stamps: use_sim_time must be the same for this node and the controllers '
                 '(true with a simulator publishing /clock).')
 
-    def start(self, goal, now_ns, goal_id=None, tolerances=None):
+    def start(self, goal, clock_ns, goal_id=None, tolerances=None):
         """
-        Start ``goal`` (already checked); return the :class:`Decision`.
+        Start ``goal`` (already checked) at ``clock_ns``; return the :class:`Decision`.
 
         The decision's command is the trajectory for the controllers: every joint of the
         group in its order (a joint a partial goal leaves out holds its measured
@@ -227,14 +247,14 @@ class TrajectoryExecution:
             outcomes.append(Outcome(self.active_goal, 'aborted', INVALID_GOAL,
                                     'Current goal preempted by new incoming action.'))
         full = self._complete(goal)
-        start_ns = goal.stamp_ns if goal.stamp_ns != 0 else now_ns
+        start_ns = goal.stamp_ns if goal.stamp_ns != 0 else self.now_ns(clock_ns)
         self._running = _Running(full, start_ns, tolerances or self.defaults, goal_id,
                                  self.latest.actual_position.copy())
         return Decision(outcomes, full)
 
-    def replace(self, goal, now_ns):
+    def replace(self, goal, clock_ns):
         """
-        Replace the running trajectory by one from the topic interface.
+        Replace the running trajectory by one from the topic interface, at ``clock_ns``.
 
         A running goal stays active and is judged on the new trajectory (with its own
         tolerances), as joint_trajectory_controller does.
@@ -243,7 +263,7 @@ class TrajectoryExecution:
         goal_id = running.goal_id if running is not None else None
         tolerances = running.tolerances if goal_id is not None else self.defaults
         full = self._complete(goal)
-        start_ns = goal.stamp_ns if goal.stamp_ns != 0 else now_ns
+        start_ns = goal.stamp_ns if goal.stamp_ns != 0 else self.now_ns(clock_ns)
         self._running = _Running(full, start_ns, tolerances, goal_id,
                                  self.latest.actual_position.copy())
         return Decision([], full)
