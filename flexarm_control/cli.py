@@ -143,14 +143,14 @@ def cmd_study(args):
     from flexarm_control.cluster.engine import prepare_workers
     from flexarm_control.experiments import study_module, worker_modules
     names = list(dict.fromkeys(args.study))  # a study named twice runs once
-    # First: the workers' fork server imports while this process imports and starts the
+    output = _output_folder(args, f'study-{"-".join(names)}')
+    if output is None:
+        return 2  # before the fork server: it would hold a pipe reader's end until imported
+    # Then the workers' fork server imports while this process imports and starts the
     # scheduler (started 0.13 s sooner than after the study modules' imports).
     prepare_workers(args.cluster, worker_modules(names))
     from flexarm_control.experiments.ros_run import RunError
     from flexarm_control.experiments.study import run_studies, run_study
-    output = _output_folder(args, f'study-{"-".join(names)}')
-    if output is None:
-        return 2
     failed = []
 
     def summary(name, result, seconds, folder):

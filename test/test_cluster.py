@@ -89,6 +89,64 @@ def test_local_workers_fork_from_a_server_that_imported_the_runs_modules():
                            'PYTHONHASHSEED': '6640' if seed in (None, '0') else seed}
 
 
+def test_the_fork_server_leaves_without_finalizing_and_only_it(tmp_path):
+    # The server holds its command's stdout and stderr: a reader of them waited 0.5 s for
+    # its interpreter's finalization after the command had exited. It now leaves once the
+    # atexit handlers of what it imported (Dask's) have run. Started here by a command that
+    # exits at once, the server imports the probe, sees its command gone, and ends.
+    import subprocess
+    import sys
+    import time
+    probe = tmp_path / 'probe.txt'
+    here = os.path.dirname(os.path.abspath(__file__))
+    env = {**os.environ, 'FLEXARM_PROBE_FILE': str(probe),
+           'PYTHONPATH': os.pathsep.join([here, os.environ.get('PYTHONPATH', '')])}
+    code = ('from multiprocessing import forkserver\n'
+            'from flexarm_control.cluster import engine\n'
+            'engine.start_worker_server(["fork_server_probe"])\n'
+            'print(forkserver._forkserver._forkserver_pid)\n')
+    started = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                             text=True, timeout=120)
+    assert started.returncode == 0, started.stderr
+    server = int(started.stdout)
+    end = time.monotonic() + 120  # the server's imports, on a loaded machine
+    while os.path.exists(f'/proc/{server}') and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not os.path.exists(f'/proc/{server}')
+    assert probe.read_text() == 'atexit\n'  # its handler ran, its objects were not finalized
+    # Imported anywhere else, the module changes nothing: Ctrl-C raises, the exit is its own.
+    code = ('import signal\nimport flexarm_control.cluster.worker_process\n'
+            'assert signal.getsignal(signal.SIGINT) is signal.default_int_handler\n'
+            'raise SystemExit(3)\n')
+    assert subprocess.run([sys.executable, '-c', code], timeout=120).returncode == 3
+
+
+def test_a_refused_study_leaves_no_process_behind(tmp_path):
+    # Refused before its fork server starts: a pipe reader has its end with the command's.
+    import subprocess
+    import sys
+    (tmp_path / 'study').mkdir()
+    (tmp_path / 'study' / 'kept.txt').write_text('a result')
+    with open(tmp_path / 'stderr.txt', 'w+', encoding='utf-8') as stderr:
+        # A file, not a pipe: reading a pipe to its end would wait for the server too.
+        command = subprocess.Popen(
+            [sys.executable, '-m', 'flexarm_control.cli', 'study', 'cmm', '--plain',
+             '--output', str(tmp_path / 'study')], stdout=subprocess.DEVNULL, stderr=stderr,
+            start_new_session=True)
+        try:
+            assert command.wait(timeout=120) == 2
+            with pytest.raises(ProcessLookupError):
+                os.killpg(command.pid, 0)  # no fork server importing on in its group
+        finally:
+            try:
+                os.killpg(command.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        stderr.seek(0)
+        assert 'exists already' in stderr.read()
+    assert (tmp_path / 'study' / 'kept.txt').read_text() == 'a result'
+
+
 def local_client_results_equal_serial(client):
     """Return whether a tiny run on ``client`` gives the serial run's row."""
     experiment = cluster_study.experiments()[sorted(cluster_study.experiments())[0]]
