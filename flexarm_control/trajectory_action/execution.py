@@ -202,7 +202,7 @@ class TrajectoryExecution:
 
     def now_ns(self, clock_ns):
         """
-        Return the time a goal received now starts at: ``clock_ns``, never before the stamp.
+        Return when a goal received now starts: ``clock_ns``, or the newest stamp if later.
 
         The controllers start a goal stamped 0 at their first measurement after they
         receive it, so "now" is the newest of this node's clock and the controllers' newest
