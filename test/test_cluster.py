@@ -9,6 +9,9 @@ code in another process), whatever happens to the workers. Everything listens on
 import json
 import os
 import signal
+import subprocess
+import sys
+import time
 import types
 
 from numpy.testing import assert_array_equal
@@ -94,9 +97,6 @@ def test_the_fork_server_leaves_without_finalizing_and_only_it(tmp_path):
     # its interpreter's finalization after the command had exited. It now leaves once the
     # atexit handlers of what it imported (Dask's) have run. Started here by a command that
     # exits at once, the server imports the probe, sees its command gone, and ends.
-    import subprocess
-    import sys
-    import time
     probe = tmp_path / 'probe.txt'
     here = os.path.dirname(os.path.abspath(__file__))
     env = {**os.environ, 'FLEXARM_PROBE_FILE': str(probe),
@@ -123,8 +123,6 @@ def test_the_fork_server_leaves_without_finalizing_and_only_it(tmp_path):
 
 def test_a_refused_study_leaves_no_process_behind(tmp_path):
     # Refused before its fork server starts: a pipe reader has its end with the command's.
-    import subprocess
-    import sys
     (tmp_path / 'study').mkdir()
     (tmp_path / 'study' / 'kept.txt').write_text('a result')
     with open(tmp_path / 'stderr.txt', 'w+', encoding='utf-8') as stderr:
@@ -434,7 +432,6 @@ def test_a_task_error_is_taken_from_each_form_as_completed_gives():
 
 def _busy_interval(seconds):
     """Sleep; return this worker's pid and when the task ran (a task for the tests below)."""
-    import time
     start = time.monotonic()
     time.sleep(seconds)
     return os.getpid(), start, time.monotonic()
@@ -470,9 +467,6 @@ def test_ctrl_c_ends_a_study_and_its_local_workers_without_their_tracebacks(tmp_
     # Ctrl-C signals the terminal's whole foreground process group: the command closes the
     # cluster and exits 130; the workers forked for it ignore the signal, so they neither
     # print Dask's KeyboardInterrupt tracebacks nor outlive the command.
-    import subprocess
-    import sys
-    import time
     command = subprocess.Popen(
         [sys.executable, '-m', 'flexarm_control.cli', 'study', 'cmm', '--plain', '--cluster',
          'local:2', '--output', str(tmp_path / 'study')], stdout=subprocess.PIPE,
