@@ -232,16 +232,17 @@ def test_sqlite_without_metadata_evaluates_like_the_closed_bag(scenario, tmp_pat
 
 
 def test_rosbags_writer_killed(tmp_path):
-    """The project recorder's code path (rosbags' Writer), killed: its chunks on disk count."""
+    """The project recorder's writer (rosbags' Writer, BagWriter), killed: its chunks count."""
     script = textwrap.dedent(f"""
         import os, sys
         sys.path.insert(0, {os.path.dirname(os.path.abspath(__file__))!r})
         import bag_fixtures as bf
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import StoragePlugin
+        from flexarm_control.evaluation.storage.mcap_writer import BagWriter
         scenario = bf.setpoint_scenario(samples=12000)
         store = bf.jazzy_store()
-        writer = Writer({str(tmp_path / 'killed')!r}, version=9,
-                        storage_plugin=StoragePlugin.MCAP)
+        writer = BagWriter({str(tmp_path / 'killed')!r}, version=9,
+                           storage_plugin=StoragePlugin.MCAP)
         writer.open()
         topics = [scenario.reference, scenario.measured]
         connections = [writer.add_connection(t.name, t.msgtype, typestore=store)

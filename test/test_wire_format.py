@@ -3,6 +3,7 @@
 import random
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import deserialize_message, serialize_message
 
 from flexarm_control.ros_interface import wire_format as wf
@@ -135,6 +136,26 @@ def test_command_and_torque_round_trip_through_rclpy(trial):
     assert deserialize_message(ours, CouplingTorque) == torque
     got = wf.decode_named_values(serialize_message(torque))
     assert got.names == tuple(torque.joint_names) and got.values == (1.5, -2.5)
+
+
+@pytest.mark.parametrize('trial', range(40))
+def test_diagnostic_array_encodes_what_rclpy_decodes(trial):
+    statuses = [(RNG.randint(0, 3), _name(), _name() * RNG.randint(0, 3), _name(),
+                 [(_name(), _name()) for _ in range(RNG.randint(0, 6))])
+                for _ in range(RNG.randint(0, 4))]
+    msg = DiagnosticArray(status=[
+        DiagnosticStatus(level=bytes([level]), name=name, message=message,
+                         hardware_id=hardware_id,
+                         values=[KeyValue(key=k, value=v) for k, v in values])
+        for level, name, message, hardware_id, values in statuses])
+    msg.header.stamp.sec = RNG.randint(-5, 10 ** 6)
+    msg.header.stamp.nanosec = RNG.randint(0, 10 ** 9 - 1)
+    msg.header.frame_id = _name()
+    ours = wf.encode_diagnostic_array(msg.header.stamp.sec, msg.header.stamp.nanosec,
+                                      statuses, msg.header.frame_id)
+    # Compared by what they decode to and by length: rclpy leaves its padding unset.
+    assert deserialize_message(ours, DiagnosticArray) == msg
+    assert len(ours) == len(serialize_message(msg))
 
 
 def test_clock():

@@ -27,8 +27,9 @@ import time
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin
 
+from flexarm_control.evaluation.storage.mcap_writer import BagWriter
 from flexarm_control.evaluation.typestore import flexarm_typestore
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.conversions import stamp_clock
@@ -114,7 +115,8 @@ class BagRecorderNode(Node):
         self.bag_path = path
         self._chunk_limit = chunk_messages if storage == 'mcap' else 0
         self._in_chunk = 0
-        self._writer = Writer(path, version=9, storage_plugin=STORAGES[storage])
+        # rosbags' Writer, its mcap records packed in fewer calls (the same bytes).
+        self._writer = BagWriter(path, version=9, storage_plugin=STORAGES[storage])
         try:
             self._writer.open()
         except OSError as exc:  # the bag's folder cannot be created there

@@ -13,9 +13,11 @@ steady clock, so it reports on a node whose sim time has stopped too.
 from dataclasses import dataclass, field
 from typing import Callable, Dict
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import QoSProfile
+
+from flexarm_control.ros_interface.wire_format import encode_diagnostic_array
 
 # Levels as integers (ordered: worst() is max); the message field is a byte.
 OK, WARN, ERROR, STALE = (ord(DiagnosticStatus.OK), ord(DiagnosticStatus.WARN),
@@ -70,7 +72,13 @@ class DiagnosticsPublisher:
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def statuses(self):
-        """Run every check; return the DiagnosticStatus list."""
+        """
+        Run every check; return ``(level, name, message, hardware_id, values)`` per check.
+
+        ``values`` are ``(key, text)`` pairs: the fields of a DiagnosticStatus, as
+        :func:`~flexarm_control.ros_interface.wire_format.encode_diagnostic_array` takes
+        them. A check that raises is an ERROR status saying so.
+        """
         out = []
         for check in self.checks:
             try:
@@ -78,19 +86,19 @@ class DiagnosticsPublisher:
             except Exception as exc:  # a failing check is itself an error to report
                 report = Report(ERROR, f'check failed: {exc}')
             self.last[check.name] = report
-            out.append(DiagnosticStatus(
-                level=bytes([report.level]), name=f'{self._node.get_name()}: {check.name}',
-                message=report.message, hardware_id=self.hardware_id,
-                values=[KeyValue(key=str(k), value=_text(v))
-                        for k, v in report.values.items()]))
+            out.append((report.level, f'{self._node.get_name()}: {check.name}',
+                        report.message, self.hardware_id,
+                        [(str(k), _text(v)) for k, v in report.values.items()]))
         return out
 
     def publish(self):
         """Publish one DiagnosticArray now."""
-        msg = DiagnosticArray(status=self.statuses())
-        msg.header.stamp = self._node.get_clock().now().to_msg()
+        # As CDR bytes: rclpy's conversion of the message object took 0.2-0.8 ms, in the
+        # executor that runs the control loop (a late real-time sample once a second).
+        sec, nanosec = self._node.get_clock().now().seconds_nanoseconds()
+        data = encode_diagnostic_array(sec, nanosec, self.statuses())
         try:
-            self._pub.publish(msg)
+            self._pub.publish(data)
         except Exception:  # shutting down, or refused: diagnostics are best effort
             pass
 
