@@ -430,9 +430,10 @@ def build_parser():
                      'float64_multi_array or float64 (per joint, unstamped, as to forward '
                      'command controllers)')
     run.add_argument('--priority', type=_fifo_priority, default=0, metavar='P',
-                     help='start the node processes (all but the recorder\'s) under SCHED_FIFO '
-                     'priority P (1..98, as chrt -f; the stepping thread gets P+1), what '
-                     'real time on a loaded machine needs; 0: default scheduler')
+                     help='start the node processes (all but a process of the recorder '
+                     'alone) under SCHED_FIFO priority P (1..98, as chrt -f; the stepping '
+                     'thread gets P+1), what real time needs in either layout; 0: default '
+                     'scheduler')
     run.add_argument('--stop-after', type=_positive_seconds, metavar='SECONDS',
                      help='end after this many simulated seconds (a shorter check of the '
                      'same experiment; metrics then cover that part only)')
