@@ -99,9 +99,13 @@ class _Writer:
         self._align(4)
         self.buf += struct.pack('<I', len(data) + 1) + data + b'\x00'
 
-    def strings(self, texts):
+    def count(self, n):
+        """Write a sequence's element count."""
         self._align(4)
-        self.buf += struct.pack('<I', len(texts))
+        self.buf += struct.pack('<I', n)
+
+    def strings(self, texts):
+        self.count(len(texts))
         for text in texts:
             self.string(text)
 
@@ -110,9 +114,8 @@ class _Writer:
         self.buf += struct.pack('<d', value)
 
     def float64s(self, values):
-        self._align(4)
         n = len(values)
-        self.buf += struct.pack('<I', n)
+        self.count(n)
         if n:
             self._align(8)
             self.buf += struct.pack(f'<{n}d', *values)
@@ -164,15 +167,13 @@ def encode_diagnostic_array(sec, nanosec, statuses, frame_id=''):
     w = _Writer()
     w.time(sec, nanosec)
     w.string(frame_id)
-    w._align(4)
-    w.buf += struct.pack('<I', len(statuses))
+    w.count(len(statuses))
     for level, name, message, hardware_id, values in statuses:
         w.buf.append(level)  # byte: no alignment
         w.string(name)
         w.string(message)
         w.string(hardware_id)
-        w._align(4)
-        w.buf += struct.pack('<I', len(values))
+        w.count(len(values))
         for key, value in values:
             w.string(key)
             w.string(value)
