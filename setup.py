@@ -11,8 +11,11 @@ setup(
     version='0.1.0',
     packages=find_packages(include=['flexarm_control', 'flexarm_control.*',
                                     'flexarm_plants', 'flexarm_plants.*']),
-    # The MuJoCo plant finds its shipped models next to its module.
-    package_data={'flexarm_plants': ['models/*.xml']},
+    # The MuJoCo plant finds its shipped models next to its module, the nodes their Fast
+    # DDS profile next to theirs.
+    package_data={'flexarm_plants': ['models/*.xml'],
+                  # Fast DDS's writer profile of the node processes (dds_profile.py).
+                  'flexarm_control.ros_interface': ['fastdds_profile.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

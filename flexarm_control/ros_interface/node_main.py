@@ -52,6 +52,7 @@ from rclpy.utilities import remove_ros_args
 
 from flexarm_control.params_file import (
     load_params_file, params_file_arguments, ParamsFileError)
+from flexarm_control.ros_interface.dds_profile import use_flexarm_profile
 from flexarm_control.ros_interface.parameters import check_overrides, ParameterError
 from flexarm_control.user_errors import describe_os_error, UsageError
 
@@ -220,6 +221,7 @@ def _stderr_held():
 
 def _init(args, own_handlers):
     """``rclpy.init`` with rcl's refusal of the arguments as a :class:`UsageError`."""
+    use_flexarm_profile()  # read by Fast DDS as rclpy.init creates the participant
     with _stderr_held() as held:
         try:
             rclpy.init(args=args, signal_handler_options=(
