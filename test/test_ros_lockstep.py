@@ -2,6 +2,7 @@
 
 import os
 import resource
+import time
 
 import numpy as np
 from numpy.testing import assert_allclose
@@ -156,3 +157,52 @@ def test_lockstep_with_a_one_sample_delay_equals_the_plain_loop(tmp_path, layout
         assert_allclose(getattr(ros, name), getattr(plain, name), rtol=0, atol=1e-9,
                         err_msg=name)
     assert not np.allclose(plain.position, run_plain_loop(e).position, rtol=0, atol=1e-9)
+
+
+def test_a_lockstep_run_with_a_zeroed_sample_is_an_error_not_a_result(tmp_path):
+    # A controller stopped (SIGSTOP) for longer than the simulator's command_timeout, as a
+    # starved process is: the simulator gives its joint zero effort for those samples and
+    # goes on (a drive's watchdog), so the run is no longer the plain loop's. That must be
+    # an error naming the joint, not a bag whose numbers pass for the plain loop's.
+    import signal
+    import threading
+    from flexarm_control.experiments import flywheel
+    from flexarm_control.experiments.ros_run import RunError, simulator_summary
+    e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=1.0)
+    stopped = []
+
+    def stop_joint1(pids):
+        pid = pids['joint1_controller']
+
+        def pause():
+            time.sleep(0.2)
+            os.kill(pid, signal.SIGSTOP)
+            stopped.append(pid)
+            time.sleep(1.2)  # > 2 timeouts of 0.5 s
+            os.kill(pid, signal.SIGCONT)
+        threading.Thread(target=pause, daemon=True).start()
+
+    with pytest.raises(RunError, match=r'zero effort for \d+ sample\(s\) \(joint1: \d+'):
+        # The first sample's wait (startup_timeout, 30 s by default) set to the others':
+        # the pause misses a sample wherever in the run it falls.
+        run_through_ros(e, str(tmp_path), domain_id=unique_domain_id(), timeout=300,
+                        verbose=False, controller_state=False, on_start=stop_joint1,
+                        node_parameters={'plant_simulator': {'startup_timeout': 0.5}})
+    assert stopped
+    assert simulator_summary(str(tmp_path))['missed_commands']['joint1'] > 0
+
+
+def test_the_summary_reads_the_missed_commands_of_the_simulators_last_line(tmp_path):
+    from flexarm_control.experiments.ros_run import (
+        check_every_command_applied, RunError, simulator_summary)
+    (tmp_path / 'logs').mkdir()
+    line = ('[INFO] [1798198857.27] [plant_simulator]: done: 4501 samples published in '
+            '2.00 s wall (2250 samples/s, process CPU 0.95 s); missed commands '
+            "{'joint1': 0, 'joint2': %d}; rejected 0; dead []\n")
+    (tmp_path / 'logs' / 'plant_simulator.log').write_text(line % 0)
+    summary = simulator_summary(str(tmp_path))
+    assert summary['missed_commands'] == {'joint1': 0, 'joint2': 0}
+    check_every_command_applied(summary)  # nothing zeroed: no error
+    (tmp_path / 'logs' / 'plant_simulator.log').write_text(line % 7)
+    with pytest.raises(RunError, match=r'zero effort for 7 sample\(s\) \(joint2: 7\)'):
+        check_every_command_applied(simulator_summary(str(tmp_path)))

@@ -124,6 +124,11 @@ class Arm:
                 'flexarm_plants.nodes.plant_simulator', '--ros-args',
                 '--params-file', config_path('arm6_plant.yaml'),
                 '-p', f'sample_time:={SAMPLE_TIME}', '-p', 'mode:=lockstep',
+                # A starved controller process (two suites and SCHED_FIFO processes beside
+                # it) once left the arm without a command for more than the default 0.5 s:
+                # zero effort, and the PUMA sagged 0.1 rad after SUCCEEDED. The action's
+                # semantics are tested here, not the drive watchdog (test_nodes has it).
+                '-p', 'command_timeout:=30.0',
                 '-p', f'initial_position:=[{",".join(map(str, NOMINAL_POSE))}]',
                 '-p', 'wait_for_subscribers:=7', '-p', 'exit_when_done:=false'], env),
         }
@@ -225,6 +230,8 @@ def arm(tmp_path_factory):
             yield a
         finally:
             a.close()
+        zeroed = [x for x in a.procs['simulator'].lines if 'zero effort' in x]
+        assert not zeroed, 'the simulator zeroed a command: ' + ''.join(zeroed[:5])
 
 
 def _assert_holds(arm, n0, target):

@@ -555,7 +555,10 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
     Raises
     ------
     RunError
-        If a node exits with an error or the run exceeds ``timeout``.
+        If a node exits with an error or the run exceeds ``timeout``; in lockstep with
+        no node allowed to die, also if the simulator applied zero effort for a sample
+        because no command came within its ``command_timeout`` (a starved controller:
+        the run is then not the plain loop's, :func:`check_every_command_applied`).
 
     """
     if not (isinstance(process_priority, int) and 0 <= process_priority <= 99):
@@ -669,7 +672,31 @@ def run_through_ros(experiment, output_dir, storage='mcap', domain_id=None, time
     finally:
         for p in procs:
             p.stop(timeout=5.0)
+    if mode == 'lockstep' and not allow_dead:
+        check_every_command_applied(simulator_summary(output_dir))
     return bag
+
+
+def check_every_command_applied(summary):
+    """
+    Raise :class:`RunError` if a lockstep run's simulator zeroed a joint's effort.
+
+    A lockstep sample waits ``command_timeout`` (wall time) for each joint's command and
+    then applies zero effort, as a drive's watchdog would, so that a dead controller
+    does not stall the others. With every controller alive that happens only when the
+    machine starved one for longer; the run then differs from the plain loop (the plant
+    took zero effort there) and its numbers must not be used as if it did not.
+    """
+    missed = {j: n for j, n in summary.get('missed_commands', {}).items() if n}
+    if missed:
+        raise RunError(
+            f'the simulator applied zero effort for {sum(missed.values())} sample(s) ('
+            + ', '.join(f'{j}: {n}' for j, n in missed.items())
+            + '): no command came within its command_timeout (0.5 s of wall time unless '
+            'set), so this lockstep run is not the plain loop\'s. The machine starved the '
+            'controllers: run it again with less beside it (a study: --resume), or give the '
+            "simulator more time (run_through_ros(..., node_parameters={'plant_simulator': "
+            "{'command_timeout': 10.0}})).")
 
 
 def simulator_summary(output_dir):
@@ -680,7 +707,8 @@ def simulator_summary(output_dir):
     -------
     dict
         ``samples``, ``wall_s``, ``samples_per_s``, ``cpu_s`` (the simulator process's CPU
-        time while stepping) and, where logged, ``latency_p50_ms``,
+        time while stepping), ``missed_commands`` (``{joint: samples}`` given zero effort
+        for want of a command in lockstep) and, where logged, ``latency_p50_ms``,
         ``latency_p99_ms``, ``latency_max_ms``, ``realtime_factor``, ``late_wakeups``.
 
     """
@@ -700,6 +728,10 @@ def simulator_summary(output_dir):
     m = re.search(r'process CPU ([\d.]+) s', text)
     if m:
         out['cpu_s'] = float(m.group(1))
+    m = re.search(rf'\[{SIMULATOR_NODE}\]: done: [^\n]*missed commands \{{([^}}]*)\}}', text)
+    if m:
+        out['missed_commands'] = {j: int(n) for j, n in re.findall(r"'([^']+)': (\d+)",
+                                                                   m.group(1))}
     m = re.search(r'latency measurement->command: median ([\d.]+) ms, p99 ([\d.]+) ms, '
                   r'max ([\d.]+) ms', text)
     if m:
