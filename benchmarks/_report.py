@@ -8,13 +8,39 @@ against a second process of its own (an echo, a relay) runs this same script as 
 """
 
 import argparse
+import contextlib
 import json
+import shutil
 import sys
+import tempfile
 
 
 def add_json_option(parser):
     """Add the ``--json FILE`` option every benchmark takes."""
     parser.add_argument('--json', help='write the results to this file')
+
+
+def add_keep_option(parser):
+    """Add ``--keep``: keep each run's folder (bag, logs), which is removed by default."""
+    parser.add_argument('--keep', action='store_true',
+                        help="keep each run's folder (bag, logs, applied commands) in the "
+                             'temporary directory; removed by default')
+
+
+@contextlib.contextmanager
+def run_folder(prefix, keep=False):
+    """
+    Yield a new temporary folder for one run; remove it at the end unless ``keep``.
+
+    A 60 s real-time run leaves 12 MB (its bag and logs): repeated benchmarks filled the
+    temporary directory while nobody read them.
+    """
+    path = tempfile.mkdtemp(prefix=prefix)
+    try:
+        yield path
+    finally:
+        if not keep:
+            shutil.rmtree(path, ignore_errors=True)
 
 
 def parse_args_or_run_peer(parser, flag, peer_main):

@@ -14,16 +14,16 @@ on this shared machine falls on both alike:
 
 Prints each round and the median of the rounds, and the ratios arm6 / rig per round.
 
-Usage: ``python benchmarks/arm6_throughput.py [--rounds 3] [--layout shared] [--json F]``
+Usage: ``python benchmarks/arm6_throughput.py [--rounds 3] [--layout shared] [--json F]
+[--keep]`` (``--keep``: keep each run's folder)
 """
 
 import argparse
 import statistics
 import sys
-import tempfile
 import time
 
-from _report import add_json_option, print_table, write_json
+from _report import add_json_option, add_keep_option, print_table, run_folder, write_json
 
 RIG = 'flywheel-pid-circle-coupled'
 ARM = 'arm6-pid-joint'
@@ -41,14 +41,14 @@ def plain(name):
     return n / (time.perf_counter() - t0)
 
 
-def lockstep(name, layout, domain_id):
+def lockstep(name, layout, domain_id, keep=False):
     """Return the simulator's lockstep steps/s of an experiment through the nodes."""
     from flexarm_control.experiments import get_experiment
     from flexarm_control.experiments.ros_run import run_through_ros, simulator_summary
-    out = tempfile.mkdtemp(prefix=f'flexarm-bench-{name}-')
-    run_through_ros(get_experiment(name), out, domain_id=domain_id, verbose=False,
-                    layout=layout, controller_state=False)
-    return simulator_summary(out)['samples_per_s']
+    with run_folder(f'flexarm-bench-{name}-', keep) as out:
+        run_through_ros(get_experiment(name), out, domain_id=domain_id, verbose=False,
+                        layout=layout, controller_state=False)
+        return simulator_summary(out)['samples_per_s']
 
 
 def _median(values):
@@ -61,6 +61,7 @@ def main():
     parser.add_argument('--layout', default='shared',
                         choices=('shared', 'controllers', 'isolated'))
     add_json_option(parser)
+    add_keep_option(parser)
     args = parser.parse_args()
     from flexarm_control.experiments.domains import hold_domain_id
     domain = hold_domain_id()
@@ -68,7 +69,7 @@ def main():
     for k in range(args.rounds):
         for name in (RIG, ARM):
             rates[('plain', name)].append(plain(name))
-            rates[('lockstep', name)].append(lockstep(name, args.layout, domain))
+            rates[('lockstep', name)].append(lockstep(name, args.layout, domain, args.keep))
         print(f'round {k + 1}: ' + ', '.join(
             f'{mode} {name} {values[-1]:.0f}' for (mode, name), values in rates.items()),
             flush=True)

@@ -16,17 +16,18 @@ Measured in the same run, on the same machine:
 Reports steps/s, the process CPU per step and the ratio to the baseline for each layout.
 
 Usage: ``python benchmarks/lockstep_throughput.py [--layouts shared isolated]
-[--round-trips 3000] [--json F]``
+[--round-trips 3000] [--json F] [--keep]`` (``--keep``: keep each run's folder)
 """
 
 import argparse
 import os
 import subprocess
 import sys
-import tempfile
 import time
 
-from _report import add_json_option, parse_args_or_run_peer, print_table, write_json
+from _report import (
+    add_json_option, add_keep_option, parse_args_or_run_peer, print_table, run_folder,
+    write_json)
 import numpy as np
 
 LAYOUTS = ('shared', 'controllers', 'isolated')
@@ -94,14 +95,15 @@ def baseline(round_trips, env):
     return round_trips / total, np.percentile(rtt, 50) * 1e3, np.percentile(rtt, 99) * 1e3
 
 
-def lockstep(layout, domain_id):
+def lockstep(layout, domain_id, keep=False):
     """Run the flagship experiment through ROS in ``layout``; return the simulator summary."""
     from flexarm_control.experiments import get_experiment
     from flexarm_control.experiments.ros_run import run_through_ros, simulator_summary
-    out = tempfile.mkdtemp(prefix=f'flexarm-bench-{layout}-')
-    run_through_ros(get_experiment('flywheel-pid-circle-coupled'), out, domain_id=domain_id,
-                    verbose=False, layout=layout, controller_state=False)
-    return simulator_summary(out)
+    with run_folder(f'flexarm-bench-{layout}-', keep) as out:
+        run_through_ros(get_experiment('flywheel-pid-circle-coupled'), out,
+                        domain_id=domain_id, verbose=False, layout=layout,
+                        controller_state=False)
+        return simulator_summary(out)
 
 
 def main():
@@ -109,6 +111,7 @@ def main():
     parser.add_argument('--round-trips', type=int, default=3000)
     parser.add_argument('--layouts', nargs='+', default=list(LAYOUTS), choices=LAYOUTS)
     add_json_option(parser)
+    add_keep_option(parser)
     args = parse_args_or_run_peer(parser, '--echo', echo_main)
     from flexarm_control.experiments.domains import hold_domain_id
     domain = hold_domain_id()
@@ -121,7 +124,7 @@ def main():
                'layouts': []}
     for layout in args.layouts:
         print(f'flexarm: lockstep rig, layout {layout} ...', flush=True)
-        s = lockstep(layout, domain)
+        s = lockstep(layout, domain, args.keep)
         cpu = s.get('cpu_s')
         results['layouts'].append({
             'layout': layout, 'lockstep_steps_per_s': s['samples_per_s'],

@@ -12,12 +12,14 @@ Usage::
 
     python benchmarks/profile_step.py [--layout isolated|controllers|shared]
         [--mode lockstep|realtime] [--experiment NAME] [--rate 1000] [--json F]
+        [--output DIR | --keep]
 """
 
 import argparse
 import collections
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -93,7 +95,10 @@ def main():
     parser.add_argument('--controller-state', action='store_true',
                         help='publish and record ~/controller_state too')
     parser.add_argument('--json', help='write the table as JSON')
-    parser.add_argument('--output', help='run folder (default: a temporary one)')
+    parser.add_argument('--output', help='run folder, kept (default: a temporary one, '
+                        'removed at the end unless --keep)')
+    parser.add_argument('--keep', action='store_true',
+                        help='keep the temporary run folder (bag, logs, raw profiles)')
     args = parser.parse_args()
 
     from flexarm_control.experiments import get_experiment
@@ -135,6 +140,8 @@ def main():
         stop_spies()
     summary = simulator_summary(out)
     rows, total = aggregate(raw, summary['samples'])
+    if args.output is None and not args.keep:
+        shutil.rmtree(out, ignore_errors=True)
     print(f'{args.experiment}, {args.mode}, layout {args.layout}: {summary["samples"]} '
           f'samples in {summary["wall_s"]:.2f} s ({summary["samples_per_s"]:.0f} steps/s); '
           f'{total:.2f} CPU s sampled in all processes ({total / summary["samples"] * 1e6:.0f}'

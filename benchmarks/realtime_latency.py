@@ -16,20 +16,22 @@ The goals of issue 10 for the idle machine, shared layout, 60 s: p99 < 1 ms, mis
 realtime_factor >= 0.999; each run states its layout.
 
 Usage: ``python benchmarks/realtime_latency.py --seconds 60 [--layouts shared isolated]
-[--json F] [--priority 0] [--process-priority 0] [--delay 0]``
+[--json F] [--priority 0] [--process-priority 0] [--delay 0] [--keep]``
+
+Each run's folder (bag, logs, applied-command log) is removed once read; ``--keep`` keeps
+it, and its path is the run's ``output`` in the JSON (null otherwise).
 """
 
 import argparse
 import sys
-import tempfile
 
-from _report import add_json_option, print_table, write_json
+from _report import add_json_option, add_keep_option, print_table, run_folder, write_json
 import numpy as np
 
 LAYOUTS = ('shared', 'controllers', 'isolated')
 
 
-def run(layout, seconds, domain_id, priority, delay, process_priority=0):
+def run(layout, seconds, domain_id, priority, delay, process_priority=0, keep=False):
     """Run once; return the figures of one layout."""
     from flexarm_control.experiments import flywheel
     from flexarm_control.experiments.ros_run import (
@@ -37,13 +39,13 @@ def run(layout, seconds, domain_id, priority, delay, process_priority=0):
     from flexarm_plants.nodes.plant_simulator import read_schedule
     # PID on the coupled circle, then holding its end: ``seconds`` of samples in all.
     e = flywheel.make_experiment('pid', 'circle', True, settle_time=max(seconds - 4.0, 0.5))
-    out = tempfile.mkdtemp(prefix=f'flexarm-realtime-{layout}-')
-    run_through_ros(e, out, domain_id=domain_id, verbose=False, mode='realtime',
-                    layout=layout, controller_state=False, command_delay_samples=delay,
-                    realtime_options={'realtime_priority': priority},
-                    process_priority=process_priority)
-    s = simulator_summary(out)
-    _, answered, _ = read_schedule(f'{out}/logs/{SCHEDULE_FILE}')
+    with run_folder(f'flexarm-realtime-{layout}-', keep) as out:
+        run_through_ros(e, out, domain_id=domain_id, verbose=False, mode='realtime',
+                        layout=layout, controller_state=False, command_delay_samples=delay,
+                        realtime_options={'realtime_priority': priority},
+                        process_priority=process_priority)
+        s = simulator_summary(out)
+        _, answered, _ = read_schedule(f'{out}/logs/{SCHEDULE_FILE}')
     wanted = np.broadcast_to(np.arange(answered.shape[0])[:, None] - delay, answered.shape)
     due = wanted >= 0
     missed = (answered != wanted) & due
@@ -54,7 +56,7 @@ def run(layout, seconds, domain_id, priority, delay, process_priority=0):
             'samples': s['samples'], 'realtime_factor': s.get('realtime_factor'),
             'late_wakeups': s.get('late_wakeups'), 'command_delay_samples': delay,
             'realtime_priority': priority, 'process_priority': process_priority,
-            'output': out}
+            'output': out if keep else None}
 
 
 def main():
@@ -69,6 +71,7 @@ def main():
                              "recorder's, set before they start (0: none)")
     parser.add_argument('--delay', type=int, default=0, help='command_delay_samples')
     add_json_option(parser)
+    add_keep_option(parser)
     args = parser.parse_args()
     from flexarm_control.experiments.domains import hold_domain_id
     domain = hold_domain_id()
@@ -76,7 +79,7 @@ def main():
     for layout in args.layouts:
         print(f'real time, layout {layout}, {args.seconds:.0f} s ...', flush=True)
         results.append(run(layout, args.seconds, domain, args.priority, args.delay,
-                           args.process_priority))
+                           args.process_priority, args.keep))
     print()
     print_table(('layout', 'samples', 'latency p50 / p99 / max (ms)', 'missed',
                  'realtime factor'),
