@@ -43,6 +43,32 @@ def run_folder(prefix, keep=False):
             shutil.rmtree(path, ignore_errors=True)
 
 
+class RunFolders:
+    """
+    The run folders of a benchmark that makes several: removed together by :meth:`clean`.
+
+    For benchmarks whose runs are read after one another (a fault scenario compares its
+    run with a healthy one); :func:`run_folder` serves one run at a time.
+    """
+
+    def __init__(self, keep=False):
+        self.keep = keep
+        self.paths = []
+
+    def new(self, prefix):
+        """Return a new temporary folder, removed by :meth:`clean` unless ``keep``."""
+        path = tempfile.mkdtemp(prefix=prefix)
+        self.paths.append(path)
+        return path
+
+    def clean(self):
+        """Remove every folder made so far, unless ``keep``."""
+        if not self.keep:
+            for path in self.paths:
+                shutil.rmtree(path, ignore_errors=True)
+        self.paths = []
+
+
 def parse_args_or_run_peer(parser, flag, peer_main):
     """
     Return the parsed command line, or run the benchmark's peer and exit.

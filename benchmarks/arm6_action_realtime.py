@@ -21,14 +21,17 @@ import re
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 
-from _report import add_json_option, write_json
+from _report import add_json_option, add_keep_option, RunFolders, write_json
 
 JOINTS = [f'joint{i}' for i in range(1, 7)]
 STEP = [0.4, -0.3, 0.4, 0.3, -0.3, 0.5]
+
+
+#: The run's folder; removed at the end unless --keep.
+FOLDERS = RunFolders()
 
 
 def _controllers_file(law, ts, folder):
@@ -75,7 +78,7 @@ def run(sample_time, seconds, law):
     from flexarm_control.experiments.domains import reserved_domain_id
     from flexarm_control.experiments.runner import config_path, write_every_node_params
     from flexarm_control.trajectories.arm6 import NOMINAL_POSE
-    folder = tempfile.mkdtemp(prefix='arm6-action-rt-')
+    folder = FOLDERS.new('arm6-action-rt-')
     with reserved_domain_id() as domain:
         env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
         overrides = write_every_node_params(
@@ -172,8 +175,13 @@ def main(argv=None):
     parser.add_argument('--seconds', type=float, default=30.0)
     parser.add_argument('--law', default='pid', choices=['pid', 'tarokh', 'dic', 'ddic'])
     add_json_option(parser)
+    add_keep_option(parser)
     args = parser.parse_args(argv)
-    out = run(args.sample_time, args.seconds, args.law)
+    FOLDERS.keep = args.keep
+    try:
+        out = run(args.sample_time, args.seconds, args.law)
+    finally:
+        FOLDERS.clean()
     print(json.dumps(out, indent=1))
     write_json(args.json, out, announce=False)
     return 0

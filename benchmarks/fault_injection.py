@@ -34,15 +34,18 @@ import random
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 
-from _report import parse_args_or_run_peer
+from _report import add_keep_option, parse_args_or_run_peer, RunFolders
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 EXPERIMENT = 'flywheel-pid-circle-coupled'
+
+
+#: Every run's folder; removed at the end unless --keep.
+FOLDERS = RunFolders()
 
 
 def _domain():
@@ -108,7 +111,7 @@ def kill_controller(mode, quick):
     from flexarm_control.experiments.runner import run_plain_loop
     from flexarm_plants.nodes.plant_simulator import read_schedule
     e = flywheel.make_experiment('pid', 'circle', True, settle_time=0.5 if quick else 4.0)
-    out = tempfile.mkdtemp(prefix=f'fault-kill-{mode}-')
+    out = FOLDERS.new(f'fault-kill-{mode}-')
     kill_sample = 2000
     killed = {}
 
@@ -122,7 +125,7 @@ def kill_controller(mode, quick):
     ended_at = time.time()
     rec = read_recording(bag)
     healthy = run_plain_loop(e) if mode == 'lockstep' else read_recording(
-        run_through_ros(e, tempfile.mkdtemp(prefix='fault-healthy-'), domain_id=_domain(),
+        run_through_ros(e, FOLDERS.new('fault-healthy-'), domain_id=_domain(),
                         verbose=False, mode=mode, layout='isolated',
                         controller_state=False))
     _, answered, efforts = read_schedule(os.path.join(out, 'logs', SCHEDULE_FILE))
@@ -328,7 +331,7 @@ def slow_subscriber(quick):
     e = flywheel.make_experiment('pid', 'circle', True, settle_time=seconds - 4.0)
     results = {}
     for slow in (False, True):
-        out = tempfile.mkdtemp(prefix=f'fault-slow-{slow}-')
+        out = FOLDERS.new(f'fault-slow-{slow}-')
         domain = _domain()
         peer = None
         if slow:
@@ -360,7 +363,7 @@ def recorder_kill(quick):
     seconds = 8.0 if quick else 40.0
     kill_after = 5.0 if quick else 30.0
     e = flywheel.make_experiment('pid', 'circle', True, settle_time=seconds - 4.0)
-    out = tempfile.mkdtemp(prefix='fault-recorder-')
+    out = FOLDERS.new('fault-recorder-')
 
     kill_sample = int(round(kill_after / 0.001))
 
@@ -389,7 +392,7 @@ def recorder_kill(quick):
 def sigterm_run(quick):
     sys.path.insert(0, os.path.join(HERE, '..', 'test'))
     from test_shutdown import _processes_mentioning
-    out = tempfile.mkdtemp(prefix='fault-sigterm-')
+    out = FOLDERS.new('fault-sigterm-')
     proc = subprocess.Popen([sys.executable, '-m', 'flexarm_control.cli', 'run', EXPERIMENT,
                              '--output', out, '--domain-id', str(_domain())],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -412,7 +415,7 @@ def sigint_shutdowns(quick):
     names = list(NODES)
     total = 10 if quick else 20
     for i in range(total):
-        tmp = pathlib.Path(tempfile.mkdtemp(prefix='fault-sigint-'))
+        tmp = pathlib.Path(FOLDERS.new('fault-sigint-'))
         proc, lines, up, reader = start(names[i % len(names)], tmp, _domain())
         while not up.wait(0.1):
             if proc.poll() is not None:
@@ -492,12 +495,17 @@ def main():
     parser.add_argument('--quick', action='store_true')
     parser.add_argument('--only', nargs='+', choices=list(SCENARIOS))
     parser.add_argument('--json')
+    add_keep_option(parser)
     args = parse_args_or_run_peer(parser, '--slow-subscriber', slow_subscriber_main)
+    FOLDERS.keep = args.keep
     results = {}
     for name in args.only or list(SCENARIOS):
         print(f'{name} ...', flush=True)
         t0 = time.monotonic()
-        results[name] = SCENARIOS[name](args.quick)
+        try:
+            results[name] = SCENARIOS[name](args.quick)
+        finally:
+            FOLDERS.clean()
         print(f'  {json.dumps(results[name], default=str)} ({time.monotonic() - t0:.0f} s)',
               flush=True)
     print()

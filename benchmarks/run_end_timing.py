@@ -23,11 +23,11 @@ import re
 import signal
 import statistics
 import sys
-import tempfile
 import threading
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _report import add_keep_option, RunFolders  # noqa: E402
 from fault_injection import _domain, _kill_when  # noqa: E402
 
 CASES = [(mode, layout, fault)
@@ -37,6 +37,10 @@ CASES = [(mode, layout, fault)
          if not (layout == 'shared' and fault != 'healthy')]
 KILL_SAMPLE = 2000
 KILLED = {'controller': 'joint2_controller', 'recorder': 'bag_recorder'}
+
+
+#: Every run's folder; removed as each case ends unless --keep.
+FOLDERS = RunFolders()
 
 
 def _exited(pid):
@@ -60,7 +64,7 @@ def run_case(mode, layout, fault):
     from flexarm_control.experiments import flywheel
     from flexarm_control.experiments.ros_run import run_through_ros, RunError
     e = flywheel.make_experiment('pid', 'circle', True, settle_time=0.5)
-    out = tempfile.mkdtemp(prefix=f'end-{mode}-{layout}-{fault}-')
+    out = FOLDERS.new(f'end-{mode}-{layout}-{fault}-')
     exits, stop, watcher = {}, threading.Event(), []
 
     def on_start(pids):
@@ -102,12 +106,17 @@ def main():
     parser.add_argument('--repeat', type=int, default=1)
     parser.add_argument('--only', nargs='*', default=None)
     parser.add_argument('--json')
+    add_keep_option(parser)
     args = parser.parse_args()
+    FOLDERS.keep = args.keep
     results = []
     for case in CASES:
         if args.only and '/'.join(case) not in args.only:
             continue
-        runs = [run_case(*case) for _ in range(args.repeat)]
+        try:
+            runs = [run_case(*case) for _ in range(args.repeat)]
+        finally:
+            FOLDERS.clean()
         last = [r['last_exit_after_done_s'] for r in runs
                 if r['last_exit_after_done_s'] is not None]
         ret = [r['returned_after_done_s'] for r in runs]
