@@ -12,9 +12,8 @@ setup(
     packages=find_packages(include=['flexarm_control', 'flexarm_control.*',
                                     'flexarm_plants', 'flexarm_plants.*']),
     # The MuJoCo plant finds its shipped models next to its module, the nodes their Fast
-    # DDS profile next to theirs.
+    # DDS writer profile next to dds_profile.py.
     package_data={'flexarm_plants': ['models/*.xml'],
-                  # Fast DDS's writer profile of the node processes (dds_profile.py).
                   'flexarm_control.ros_interface': ['fastdds_profile.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),

@@ -27,28 +27,14 @@ def add_keep_option(parser):
                              'temporary directory; removed by default')
 
 
-@contextlib.contextmanager
-def run_folder(prefix, keep=False):
-    """
-    Yield a new temporary folder for one run; remove it at the end unless ``keep``.
-
-    A 60 s real-time run leaves 12 MB (its bag and logs): repeated benchmarks filled the
-    temporary directory while nobody read them.
-    """
-    path = tempfile.mkdtemp(prefix=prefix)
-    try:
-        yield path
-    finally:
-        if not keep:
-            shutil.rmtree(path, ignore_errors=True)
-
-
 class RunFolders:
     """
-    The run folders of a benchmark that makes several: removed together by :meth:`clean`.
+    The run folders of a benchmark: removed together by :meth:`clean` unless ``keep``.
 
-    For benchmarks whose runs are read after one another (a fault scenario compares its
-    run with a healthy one); :func:`run_folder` serves one run at a time.
+    A 60 s real-time run leaves 12 MB (its bag and logs): repeated benchmarks filled the
+    temporary directory while nobody read them. For benchmarks whose runs are read after
+    one another (a fault scenario compares its run with a healthy one); :func:`run_folder`
+    serves one run at a time.
     """
 
     def __init__(self, keep=False):
@@ -67,6 +53,16 @@ class RunFolders:
             for path in self.paths:
                 shutil.rmtree(path, ignore_errors=True)
         self.paths = []
+
+
+@contextlib.contextmanager
+def run_folder(prefix, keep=False):
+    """Yield a new temporary folder for one run; remove it at the end unless ``keep``."""
+    folders = RunFolders(keep)
+    try:
+        yield folders.new(prefix)
+    finally:
+        folders.clean()
 
 
 def parse_args_or_run_peer(parser, flag, peer_main):

@@ -19,12 +19,12 @@ import argparse
 import collections
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
+
+from _report import add_keep_option, RunFolders
 
 # (category, substrings of a frame; a sample belongs to the first category any of whose
 # substrings occurs in one of its frames, searched from the leaf outwards)
@@ -97,15 +97,15 @@ def main():
     parser.add_argument('--json', help='write the table as JSON')
     parser.add_argument('--output', help='run folder, kept (default: a temporary one, '
                         'removed at the end unless --keep)')
-    parser.add_argument('--keep', action='store_true',
-                        help='keep the temporary run folder (bag, logs, raw profiles)')
+    add_keep_option(parser)
     args = parser.parse_args()
 
     from flexarm_control.experiments import get_experiment
     from flexarm_control.experiments.domains import hold_domain_id
     from flexarm_control.experiments.ros_run import run_through_ros, simulator_summary
     experiment = get_experiment(args.experiment)
-    out = args.output or tempfile.mkdtemp(prefix='flexarm-profile-')
+    folders = RunFolders(args.keep)
+    out = args.output or folders.new('flexarm-profile-')
     spies = []
     raw = []
 
@@ -140,8 +140,7 @@ def main():
         stop_spies()
     summary = simulator_summary(out)
     rows, total = aggregate(raw, summary['samples'])
-    if args.output is None and not args.keep:
-        shutil.rmtree(out, ignore_errors=True)
+    folders.clean()
     print(f'{args.experiment}, {args.mode}, layout {args.layout}: {summary["samples"]} '
           f'samples in {summary["wall_s"]:.2f} s ({summary["samples_per_s"]:.0f} steps/s); '
           f'{total:.2f} CPU s sampled in all processes ({total / summary["samples"] * 1e6:.0f}'

@@ -719,16 +719,17 @@ def simulator_summary(output_dir):
             with open(os.path.join(log_dir, name)) as f:
                 text += f.read()
     out = {}
-    m = re.search(rf'\[{SIMULATOR_NODE}\]: done: (\d+) samples published in ([\d.]+) s wall',
-                  text)
+    m = re.search(rf'\[{SIMULATOR_NODE}\]: done: (\d+) samples published in ([\d.]+) s wall'
+                  r'([^\n]*)', text)
     if m is None:
         raise RunError(f'no end-of-run line from the simulator in {log_dir}')
     out['samples'], out['wall_s'] = int(m.group(1)), float(m.group(2))
+    done_line = m.group(3)
     out['samples_per_s'] = out['samples'] / max(out['wall_s'], 1e-9)
     m = re.search(r'process CPU ([\d.]+) s', text)
     if m:
         out['cpu_s'] = float(m.group(1))
-    m = re.search(rf'\[{SIMULATOR_NODE}\]: done: [^\n]*missed commands \{{([^}}]*)\}}', text)
+    m = re.search(r'missed commands \{([^}]*)\}', done_line)
     if m:
         out['missed_commands'] = {j: int(n) for j, n in re.findall(r"'([^']+)': (\d+)",
                                                                    m.group(1))}
