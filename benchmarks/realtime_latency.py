@@ -10,7 +10,12 @@ layout:
 * ``missed_fraction``: share of (sample, joint) pairs whose applied command was not the
   answer to the measurement it should have been (late or absent, zero effort by the
   watchdog included);
-* ``samples`` and ``realtime_factor`` (simulated seconds / wall seconds).
+* ``samples`` and ``realtime_factor`` (simulated seconds / wall seconds);
+* where the lateness came from: ``late_wakeups`` (the stepping thread woke > 0.1 period
+  late), ``cpu_wait_ms`` (it was ready but not running: other threads on its CPU, what
+  SCHED_FIFO removes, or a VM's idle vCPU waking) and ``steal_ms`` (CPU time the
+  hypervisor took from this VM, all CPUs, ``/proc/stat`` in 10 ms steps: what nothing in
+  the VM removes); null where not known.
 
 The goals of issue 10 for the idle machine, shared layout, 60 s: p99 < 1 ms, missed < 0.1 %,
 realtime_factor >= 0.999; each run states its layout.
@@ -54,7 +59,9 @@ def run(layout, seconds, domain_id, priority, delay, process_priority=0, keep=Fa
             'latency_max_ms': s.get('latency_max_ms'),
             'missed_fraction': float(missed.sum() / max(due.sum(), 1)),
             'samples': s['samples'], 'realtime_factor': s.get('realtime_factor'),
-            'late_wakeups': s.get('late_wakeups'), 'command_delay_samples': delay,
+            'late_wakeups': s.get('late_wakeups'), 'cpu_wait_ms': s.get('cpu_wait_ms'),
+            'steal_ms': s.get('steal_ms'),
+            'command_delay_samples': delay,
             'realtime_priority': priority, 'process_priority': process_priority,
             'output': out if keep else None}
 
@@ -82,10 +89,13 @@ def main():
                            args.process_priority, args.keep))
     print()
     print_table(('layout', 'samples', 'latency p50 / p99 / max (ms)', 'missed',
-                 'realtime factor'),
+                 'realtime factor', 'late wake-ups', 'waited for a CPU', 'hypervisor steal'),
                 ((r['layout'], r['samples'], f"{r['latency_p50_ms']:.3f} / "
                   f"{r['latency_p99_ms']:.3f} / {r['latency_max_ms']:.3f}",
-                  f"{r['missed_fraction'] * 100:.3f} %", f"{r['realtime_factor']:.4f}")
+                  f"{r['missed_fraction'] * 100:.3f} %", f"{r['realtime_factor']:.4f}",
+                  r['late_wakeups'],
+                  *('-' if r[k] is None else f'{r[k]:.0f} ms'
+                    for k in ('cpu_wait_ms', 'steal_ms')))
                  for r in results))
     write_json(args.json, {'seconds': args.seconds, 'runs': results})
     return 0

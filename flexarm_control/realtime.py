@@ -8,7 +8,10 @@ ros2_control's controller_manager offers and the OS permits: SCHED_FIFO priority
 affinity, the interpreter's thread switch interval (a thread waking for its deadline gets
 the GIL within it) and garbage-collector control; each request the OS refuses gives a
 one-line notice instead of an error. :func:`paused_gc` pauses the collector over a loop
-that makes many small objects.
+that makes many small objects. :func:`steal_seconds` reads the CPU time a hypervisor took
+from this virtual machine, which no setting inside the guest gets back, and
+:func:`cpu_wait_seconds` how long a thread was ready to run but not running (other threads
+on its CPU, which a higher priority gets back, or a VM's vCPU waking).
 """
 
 import contextlib
@@ -131,6 +134,72 @@ def configure_realtime(priority=0, cpus=(), switch_interval=0.0, gc_mode='defaul
     elif gc_mode != 'default':
         raise ValueError(f"gc_mode must be default, freeze or disable (got {gc_mode!r})")
     return notices
+
+
+def steal_seconds(stat_path='/proc/stat'):
+    """
+    Return the CPU time the hypervisor has taken from this machine so far, s (or None).
+
+    On a virtual machine, a vCPU the host gives to another guest stops running whatever
+    its scheduling priority; Linux counts that time as *steal* (the eighth value of the
+    ``cpu`` line of ``/proc/stat``, summed over CPUs, in ``USER_HZ`` ticks, so 10 ms steps
+    on most kernels). Steal that grows during a real-time run is the share of its late
+    wake-ups no setting inside the guest removes.
+
+    Parameters
+    ----------
+    stat_path : str
+        The file to read (a test gives its own).
+
+    Returns
+    -------
+    float or None
+        Seconds of steal summed over every CPU since boot; None where the file or the value
+        does not exist (not Linux, a kernel older than 2.6.11).
+
+    """
+    try:
+        with open(stat_path) as f:
+            fields = f.readline().split()
+        if fields[0] != 'cpu' or len(fields) < 9:
+            return None
+        return int(fields[8]) / os.sysconf('SC_CLK_TCK')
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def cpu_wait_seconds(thread_id=None, proc='/proc'):
+    """
+    Return how long a thread has been ready to run but waiting for a CPU, s (or None).
+
+    The second value of Linux's ``schedstat`` of the thread: time spent on a run queue
+    between a wake-up and running. It grows when other threads held the CPU (what a
+    SCHED_FIFO priority removes) and, in a virtual machine, while the idle vCPU the thread
+    was woken on waited for the host to run it again (a lone thread sleeping to 1 ms
+    deadlines on this project's idle VM: 3-4 us a wake-up). Time the host took from a
+    running vCPU is not in it (:func:`steal_seconds`).
+
+    Parameters
+    ----------
+    thread_id : int, optional
+        The thread's native id (``threading.get_native_id()``) in this process; the
+        calling thread if None.
+    proc : str
+        Where procfs is mounted (a test gives its own folder).
+
+    Returns
+    -------
+    float or None
+        Seconds since the thread started; None where the kernel keeps no schedstat.
+
+    """
+    path = f'{proc}/thread-self/schedstat' if thread_id is None else \
+        f'{proc}/self/task/{int(thread_id)}/schedstat'
+    try:
+        with open(path) as f:
+            return int(f.read().split()[1]) * 1e-9
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 @contextlib.contextmanager

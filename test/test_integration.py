@@ -307,6 +307,9 @@ def test_simulator_diagnostics_report_each_drive_and_rejected_commands(controlle
     assert 'watchdog' in latest['sim: drive joint2'].message
     values = {kv.key: kv.value for kv in latest['sim: drive joint2'].values}
     assert int(values['watchdog zero effort']) > 0
+    if os.path.exists('/proc/stat'):  # Linux: the hypervisor's steal in the period
+        assert sim.spin(lambda: 'hypervisor steal [ms]' in {
+            kv.key for kv in latest['sim: simulation'].values})
     bad = sim.node.create_publisher(JointCommand, 'joint_commands', qos.REALTIME_FAN_IN)
     assert sim.spin(lambda: [bad.publish(JointCommand(joint_name='no_such_joint'))]
                     and level('sim: simulation') in (WARN, ERROR)

@@ -4,7 +4,8 @@ import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 
-from flexarm_control.realtime import configure_realtime, LatencyHistogram, Pacer
+from flexarm_control.realtime import (
+    configure_realtime, cpu_wait_seconds, LatencyHistogram, Pacer, steal_seconds)
 
 
 def test_pacer_deadlines_are_absolute():
@@ -59,3 +60,61 @@ def test_configure_realtime_reports_refusals_instead_of_raising():
     assert len(notices) == 1 and 'CPU affinity' in notices[0]
     with pytest.raises(ValueError, match='gc_mode'):
         configure_realtime(gc_mode='sometimes')
+
+
+def test_steal_seconds_reads_the_eighth_value_of_the_cpu_line(tmp_path):
+    import os
+    stat = tmp_path / 'stat'
+    stat.write_text('cpu  10 0 5 900 2 0 1 250 0 0\ncpu0 5 0 2 450 1 0 0 125 0 0\n')
+    assert_allclose(steal_seconds(str(stat)), 250 / os.sysconf('SC_CLK_TCK'), rtol=1e-15)
+    stat.write_text('cpu  10 0 5 900 2 0 1\n')  # a kernel that counts no steal
+    assert steal_seconds(str(stat)) is None
+    assert steal_seconds(str(tmp_path / 'missing')) is None
+
+
+@pytest.mark.skipif(not __import__('os').path.exists('/proc/stat'), reason='not Linux')
+def test_steal_seconds_of_this_machine_never_decreases():
+    first = steal_seconds()
+    assert first is not None and first >= 0
+    assert steal_seconds() >= first
+
+
+def test_cpu_wait_seconds_reads_the_run_queue_time_of_a_thread(tmp_path):
+    (tmp_path / 'thread-self').mkdir()
+    (tmp_path / 'thread-self' / 'schedstat').write_text('81406580 714562 44\n')
+    (tmp_path / 'self' / 'task' / '12').mkdir(parents=True)
+    (tmp_path / 'self' / 'task' / '12' / 'schedstat').write_text('5 2500000000 3\n')
+    assert_allclose(cpu_wait_seconds(proc=str(tmp_path)), 714562e-9, rtol=1e-15)
+    assert_allclose(cpu_wait_seconds(12, proc=str(tmp_path)), 2.5, rtol=1e-15)
+    assert cpu_wait_seconds(13, proc=str(tmp_path)) is None
+
+
+@pytest.mark.skipif(not __import__('os').path.exists('/proc/thread-self/schedstat'),
+                    reason='the kernel keeps no schedstat')
+def test_cpu_wait_of_a_thread_sharing_its_cpu_with_a_busy_process_grows():
+    # This thread and a busy child pinned to one CPU: the kernel makes them take turns,
+    # so each waits about half the time. Load elsewhere only makes the wait longer.
+    import os
+    import subprocess
+    import sys
+    import time
+    cpu = min(os.sched_getaffinity(0))
+    before = os.sched_getaffinity(0)
+    child = subprocess.Popen(
+        [sys.executable, '-c', 'import os, sys, time\n'
+         f'os.sched_setaffinity(0, {{{cpu}}}); print("go", flush=True)\n'
+         'end = time.monotonic() + 1.0\nwhile time.monotonic() < end: pass'],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        os.sched_setaffinity(0, {cpu})
+        assert child.stdout.readline().strip() == 'go'
+        start = cpu_wait_seconds()
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            pass
+        waited = cpu_wait_seconds() - start
+    finally:
+        os.sched_setaffinity(0, before)
+        child.kill()
+        child.wait()
+    assert waited > 0.03

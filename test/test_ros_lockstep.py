@@ -92,6 +92,10 @@ def test_realtime_run_is_reproduced_by_replaying_its_applied_commands(tmp_path, 
     summary = simulator_summary(str(tmp_path))
     assert summary['samples'] == n
     assert summary['realtime_factor'] > 0 and 'latency_p99_ms' in summary
+    if os.path.exists('/proc/stat'):  # Linux: the hypervisor's steal is reported
+        assert summary['steal_ms'] >= 0
+    if os.path.exists('/proc/thread-self/schedstat'):  # and the stepper's wait for a CPU
+        assert summary['cpu_wait_ms'] >= 0
     names, answered, efforts = read_schedule(str(tmp_path / 'logs' / SCHEDULE_FILE))
     assert names == ['joint1', 'joint2'] and efforts.shape == (n, 2)
     assert np.all(np.isfinite(efforts))

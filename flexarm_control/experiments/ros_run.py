@@ -709,7 +709,9 @@ def simulator_summary(output_dir):
         ``samples``, ``wall_s``, ``samples_per_s``, ``cpu_s`` (the simulator process's CPU
         time while stepping), ``missed_commands`` (``{joint: samples}`` given zero effort
         for want of a command in lockstep) and, where logged, ``latency_p50_ms``,
-        ``latency_p99_ms``, ``latency_max_ms``, ``realtime_factor``, ``late_wakeups``.
+        ``latency_p99_ms``, ``latency_max_ms``, ``realtime_factor``, ``late_wakeups``,
+        ``cpu_wait_ms`` (how long the stepping thread waited for a CPU) and ``steal_ms``
+        (the hypervisor's steal over the real-time run, all CPUs).
 
     """
     text = ''
@@ -741,4 +743,9 @@ def simulator_summary(output_dir):
     m = re.search(r'realtime: factor ([\d.]+) \(simulated/wall\), late wake-ups (\d+)', text)
     if m:
         out.update(realtime_factor=float(m.group(1)), late_wakeups=int(m.group(2)))
+    for key, pattern in (('cpu_wait_ms', 'stepping thread waited for a CPU'),
+                         ('steal_ms', 'hypervisor steal')):
+        m = re.search(rf'realtime: factor .*; {pattern} (\d+) ms', text)
+        if m:
+            out[key] = float(m.group(1))
     return out

@@ -45,7 +45,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from flexarm_control.realtime import configure_realtime, LatencyHistogram, Pacer
+from flexarm_control.realtime import (
+    configure_realtime, cpu_wait_seconds, LatencyHistogram, Pacer, steal_seconds)
 from flexarm_control.ros_interface import qos
 from flexarm_control.ros_interface.diagnostics import (
     Check, DiagnosticsPublisher, ERROR, OK, Report, WARN, worst)
@@ -361,6 +362,11 @@ class PlantSimulatorNode(Node):
         self._ready_since = None
         self._wall_start = None
         self._cpu_start = 0.0
+        # At the real-time start (s, None: not known): the hypervisor's steal, and how long
+        # the stepping thread (native id) had waited for a CPU.
+        self._steal_start = None
+        self._stepper_id = None
+        self._cpu_wait_start = None
         self._published_at = 0.0
         self._publish_ns = np.full(LATENCY_RING, -1, dtype=np.int64)
         self._publish_wall = np.zeros(LATENCY_RING, dtype=np.int64)
@@ -597,6 +603,9 @@ class PlantSimulatorNode(Node):
         for notice in configure_realtime(**self._rt):
             self.get_logger().warning(notice)
         self._pacer = pacer = Pacer(self.ts_ns)
+        self._steal_start = steal_seconds()
+        self._stepper_id = threading.get_native_id()
+        self._cpu_wait_start = cpu_wait_seconds(self._stepper_id)
         pacer.start()
         self._wall_start = time.monotonic()
         self._publish_sample()
@@ -666,12 +675,36 @@ class PlantSimulatorNode(Node):
                 f'realtime: factor {simulated / max(wall, 1e-9):.4f} (simulated/wall), '
                 f'late wake-ups {self._pacer.late}, max lateness '
                 f'{self._pacer.max_lateness_ns * 1e-6:.3f} ms; late commands {late}; '
-                f'zero effort by the watchdog {timed_out}')
+                f'zero effort by the watchdog {timed_out}{self._steal_text()}')
+
+    def _steal_ms(self):
+        """Return the hypervisor's steal since the real-time start, ms (None: not known)."""
+        now = steal_seconds()
+        if now is None or self._steal_start is None:
+            return None
+        return (now - self._steal_start) * 1e3
+
+    def _cpu_wait_ms(self):
+        """Return how long the stepping thread has waited for a CPU since it started, ms."""
+        if self._cpu_wait_start is None:
+            return None
+        now = cpu_wait_seconds(self._stepper_id)
+        return None if now is None else (now - self._cpu_wait_start) * 1e3
+
+    def _steal_text(self):
+        # Where a late wake-up's time went: ready but not running (other threads on the
+        # CPU: a higher priority helps) or the host running another guest (nothing helps).
+        wait, steal = self._cpu_wait_ms(), self._steal_ms()
+        text = '' if wait is None else f'; stepping thread waited for a CPU {wait:.0f} ms'
+        if steal is not None:
+            text += f'; hypervisor steal {steal:.0f} ms (all CPUs)'
+        return text
 
     # -- diagnostics --------------------------------------------------------------------
     def _counters(self):
         return {'k': self.k, 'wall': time.monotonic(), 'rejected': self.rejected_commands,
                 'late_wakeups': self._pacer.late if self._pacer is not None else 0,
+                'steal_ms': self._steal_ms(), 'cpu_wait_ms': self._cpu_wait_ms(),
                 'missed': self.input.missed.copy(), 'late': self.input.late.copy(),
                 'timed_out': self.input.timed_out.copy()}
 
@@ -697,12 +730,20 @@ class PlantSimulatorNode(Node):
         levels, why = [OK], []
         if self.mode == 'realtime' and not self.done:
             values['late wake-ups'] = now['late_wakeups']
+            steal, wait = (now[key] - before[key] if now[key] is not None and
+                           before[key] is not None else None
+                           for key in ('steal_ms', 'cpu_wait_ms'))
+            if steal is not None:
+                values['hypervisor steal [ms]'] = steal
+            if wait is not None:
+                values['stepping thread waited for a CPU [ms]'] = wait
             if rate * self.sample_time < 0.9:
                 levels.append(ERROR)
                 why.append(f'real time not held (factor {rate * self.sample_time:.2f})')
             elif now['late_wakeups'] > before['late_wakeups']:
                 levels.append(WARN)
-                why.append('late wake-ups')
+                why.append('late wake-ups' + (f' (hypervisor steal {steal:.0f} ms)'
+                                              if steal else ''))
         if now['rejected'] > before['rejected']:
             levels.append(WARN)
             why.append(f'{now["rejected"] - before["rejected"]} commands rejected')
