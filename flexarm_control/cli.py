@@ -122,7 +122,8 @@ def cmd_run(args):
                                   overwrite=args.overwrite,
                                   process_priority=args.priority,
                                   realtime_options={'realtime_priority': args.priority + 1}
-                                  if args.priority else None)
+                                  if args.priority else None,
+                                  node_parameters=_simulator_parameters(args))
             print(f'bag: {bag}')
             recording = read_recording(bag)
         result = study.evaluate(experiment, recording)
@@ -161,7 +162,8 @@ def cmd_study(args):
               f'{len(result.failures)} failed) in {seconds:.1f} s wall; results in {folder}')
     t0 = time.monotonic()
     options = dict(through_ros=not args.plain, cluster=args.cluster,
-                   progress=_progress(args), layout=args.layout, resume=args.resume)
+                   progress=_progress(args), layout=args.layout, resume=args.resume,
+                   ros_options={'node_parameters': _simulator_parameters(args)})
     try:
         if len(names) == 1:
             summary(names[0], run_study(study_module(names[0]), output, **options),
@@ -176,6 +178,14 @@ def cmd_study(args):
         print(f'flexarm: {_one_line(exc)}', file=sys.stderr)
         return 1
     return 1 if failed else 0
+
+
+def _simulator_parameters(args):
+    """Return ``node_parameters`` of the ROS runs from ``--command-timeout`` (or None)."""
+    from flexarm_control.experiments.runner import SIMULATOR_NODE
+    if args.command_timeout is None:
+        return None
+    return {SIMULATOR_NODE: {'command_timeout': args.command_timeout}}
 
 
 def _output_folder(args, stem):
@@ -434,6 +444,7 @@ def build_parser():
                      'alone) under SCHED_FIFO priority P (1..98, as chrt -f; the stepping '
                      'thread gets P+1), what real time needs in either layout; 0: default '
                      'scheduler')
+    _command_timeout_argument(run)
     run.add_argument('--stop-after', type=_positive_seconds, metavar='SECONDS',
                      help='end after this many simulated seconds (a shorter check of the '
                      'same experiment; metrics then cover that part only)')
@@ -454,6 +465,7 @@ def build_parser():
     study.add_argument('--layout', choices=LAYOUTS, default='shared',
                        help='process layout of each run (default shared: fastest, same '
                        'lockstep results)')
+    _command_timeout_argument(study)
     _cluster_argument(study)
     study.set_defaults(func=cmd_study)
     sweep = sub.add_parser('sweep', help='run a parameter sweep on the cluster and map '
@@ -507,6 +519,21 @@ def build_parser():
     sub.add_parser('list', help='list the experiments').set_defaults(
         func=lambda args: print('\n'.join(_experiment_names())) or 0)
     return parser
+
+
+def _command_timeout_argument(parser):
+    parser.add_argument('--command-timeout', type=_command_timeout, metavar='SECONDS',
+                        help='lockstep: wall time the simulator waits for each command '
+                        'before it applies zero effort, as a drive\'s watchdog (default '
+                        '0.5; more on a loaded machine, where a starved controller would '
+                        'otherwise end the run in an error)')
+
+
+def _command_timeout(text):
+    value = _positive_seconds(text)
+    if value > 60.0:  # the simulator's command_timeout parameter range
+        raise argparse.ArgumentTypeError(f'must be at most 60 s (got {text!r})')
+    return value
 
 
 def _positive_seconds(text):

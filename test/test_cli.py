@@ -62,3 +62,29 @@ def test_a_stop_signal_whose_interrupt_was_lost_still_ends_in_130(monkeypatch, c
         signal.signal(signal.SIGTERM, saved[1])
     assert stopped == [True]
     assert 'interrupted' in capsys.readouterr().err
+
+
+def test_command_timeout_reaches_the_simulator_of_a_ros_run(tmp_path, monkeypatch, capsys):
+    # --command-timeout is how a user of a loaded machine follows the starved-controller
+    # error's advice: it must reach run_through_ros as the simulator's parameter, and a
+    # value the simulator would refuse is refused here first, naming the option.
+    from flexarm_control.experiments import ros_run
+    seen = {}
+
+    def fake_run(experiment, output, **options):
+        seen.update(options)
+        raise ros_run.RunError('stopped by the test')
+    monkeypatch.setattr(ros_run, 'run_through_ros', fake_run)
+    assert main(['run', 'flywheel-pid-circle-coupled', '--command-timeout', '10',
+                 '--output', str(tmp_path / 'a')]) == 1
+    assert seen['node_parameters'] == {'plant_simulator': {'command_timeout': 10.0}}
+    assert 'stopped by the test' in capsys.readouterr().err
+    seen.clear()
+    assert main(['run', 'flywheel-pid-circle-coupled', '--output', str(tmp_path / 'b')]) == 1
+    assert seen['node_parameters'] is None  # the simulator's own default
+    for bad in ('61', '0', 'nan'):
+        try:
+            main(['run', 'flywheel-pid-circle-coupled', '--command-timeout', bad])
+        except SystemExit as exc:
+            assert exc.code == 2
+        assert '--command-timeout' in capsys.readouterr().err

@@ -16,6 +16,7 @@ import types
 
 from numpy.testing import assert_array_equal
 import pytest
+import yaml
 
 import cluster_study
 from flexarm_control import cli
@@ -212,9 +213,11 @@ def test_a_study_on_a_local_cluster_equals_the_serial_run(local_client, expected
 def test_a_study_through_ros_equals_the_serial_plain_runs(local_client, expected, tmp_path):
     # run_study's ROS path: each run a lockstep graph of node processes in a worker, its
     # bag evaluated there and only its row sent back. Lockstep equals the plain loop to
-    # rounding (test_ros_lockstep: samples to 1e-9), so the rows do too.
+    # rounding (test_ros_lockstep: samples to 1e-9), so the rows do too. ros_options
+    # (the command line's --command-timeout) reach every run's simulator.
     result = run_study(cluster_study, str(tmp_path), through_ros=True, cluster=local_client,
-                       progress=None)
+                       progress=None, ros_options={'node_parameters': {
+                           'plant_simulator': {'command_timeout': 7.5}}})
     assert not result.failures and not result.resumed
     rows = {r['name']: r for r in result.rows}
     assert set(rows) == set(expected)
@@ -226,6 +229,9 @@ def test_a_study_through_ros_equals_the_serial_plain_runs(local_client, expected
             else:
                 assert rows[name][key] == value
         assert list((tmp_path / 'runs' / name).glob('**/*.mcap')), name  # its bag
+        simulator = yaml.safe_load(
+            (tmp_path / 'runs' / name / 'params' / 'plant_simulator.yaml').read_text())
+        assert simulator['plant_simulator']['ros__parameters']['command_timeout'] == 7.5
 
 
 def _second_tiny_study():
@@ -279,6 +285,12 @@ def test_flexarm_study_with_several_studies_runs_them_together(tmp_path, monkeyp
     (names, output, options), = calls
     assert names == ['cmm', 'flexible-arm'] and output == str(out)  # cmm once
     assert options['through_ros'] is False and options['cluster'] == 'local:1'
+    assert options['ros_options'] == {'node_parameters': None}  # no --command-timeout
+    calls.clear()
+    assert cli.main(['study', 'cmm', 'flexible-arm', '--command-timeout', '12',
+                     '--cluster', 'local:1', '--output', str(tmp_path / 'timed')]) == 1
+    assert calls[0][2]['ros_options'] == {
+        'node_parameters': {'plant_simulator': {'command_timeout': 12.0}}}
     captured = capsys.readouterr()
     assert f'study cmm: 1 runs (0 resumed, 0 failed) in 1.2 s wall; results in ' \
         f'{out / "cmm"}' in captured.out

@@ -196,6 +196,38 @@ def test_a_lockstep_run_with_a_zeroed_sample_is_an_error_not_a_result(tmp_path):
     assert simulator_summary(str(tmp_path))['missed_commands']['joint1'] > 0
 
 
+def test_a_longer_command_timeout_rides_out_the_same_starvation(tmp_path):
+    # What the error above advises (--command-timeout): the same 1.2 s stop of a
+    # controller, with the simulator waiting 10 s for a command, is waited out, and the
+    # run is the plain loop's.
+    import signal
+    import threading
+    from flexarm_control.experiments import flywheel
+    from flexarm_control.experiments.ros_run import simulator_summary
+    e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=1.0)
+    stopped = []
+
+    def stop_joint1(pids):
+        pid = pids['joint1_controller']
+
+        def pause():
+            time.sleep(0.2)
+            os.kill(pid, signal.SIGSTOP)
+            stopped.append(pid)
+            time.sleep(1.2)
+            os.kill(pid, signal.SIGCONT)
+        threading.Thread(target=pause, daemon=True).start()
+
+    bag = run_through_ros(e, str(tmp_path), domain_id=unique_domain_id(), timeout=300,
+                          verbose=False, controller_state=False, on_start=stop_joint1,
+                          node_parameters={'plant_simulator': {'startup_timeout': 10.0,
+                                                               'command_timeout': 10.0}})
+    assert stopped
+    assert simulator_summary(str(tmp_path))['missed_commands'] == {'joint1': 0, 'joint2': 0}
+    ros, plain = read_recording(bag), run_plain_loop(e)
+    assert_allclose(ros.position, plain.position, rtol=0, atol=1e-9)
+
+
 def test_the_summary_reads_the_missed_commands_of_the_simulators_last_line(tmp_path):
     from flexarm_control.experiments.ros_run import (
         check_every_command_applied, RunError, simulator_summary)

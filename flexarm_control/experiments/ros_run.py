@@ -695,7 +695,8 @@ def check_every_command_applied(summary):
             + '): no command came within its command_timeout (0.5 s of wall time unless '
             'set), so this lockstep run is not the plain loop\'s. The machine starved the '
             'controllers: run it again with less beside it (a study: --resume), or give the '
-            "simulator more time (run_through_ros(..., node_parameters={'plant_simulator': "
+            'simulator more time (flexarm run/study --command-timeout 10; in Python '
+            "run_through_ros(..., node_parameters={'plant_simulator': "
             "{'command_timeout': 10.0}})).")
 
 

@@ -62,6 +62,10 @@ class StudyRun:
         The progress bar (True), one line per finished run, or nothing.
     layout : str
         Process layout of the ROS runs.
+    ros_options : dict
+        Keyword arguments of every ROS run
+        (:func:`~flexarm_control.experiments.ros_run.run_through_ros`), e.g. the command
+        line's ``node_parameters``; a run's own options win.
     runs : int
         Number of runs (0 before they are chosen).
     wall_s : float
@@ -74,6 +78,7 @@ class StudyRun:
     cluster: object = 'local'
     progress: object = True
     layout: str = 'shared'
+    ros_options: dict = field(default_factory=dict)
     runs: int = 0
     wall_s: float = 0.0
 
@@ -85,6 +90,7 @@ class StudyRun:
     def run_many(self, experiments, on_result, evaluate=None, **options):
         """Run experiments as the study runs its own (:func:`.execution.run_many`)."""
         from flexarm_control.experiments.execution import run_many
+        options['ros_options'] = {**self.ros_options, **(options.get('ros_options') or {})}
         return run_many(experiments, on_result, through_ros=self.through_ros,
                         output_dir=self.runs_dir, cluster=self.cluster,
                         progress=self.progress, layout=self.layout, evaluate=evaluate,
@@ -159,7 +165,7 @@ def _split_selection(module, selection):
 
 
 def run_study(module, output_dir, through_ros=True, cluster='local', progress=True,
-              layout='shared', resume=False, **selection):
+              layout='shared', resume=False, ros_options=None, **selection):
     """
     Run a whole study and write its tables and figures into ``output_dir``.
 
@@ -186,6 +192,11 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
         Process layout of the ROS runs (:mod:`flexarm_control.experiments.ros_run`).
     resume : bool
         Keep the results of an earlier, interrupted run of this study in ``output_dir``.
+    ros_options : dict, optional
+        Keyword arguments of every ROS run
+        (:func:`~flexarm_control.experiments.ros_run.run_through_ros`), e.g.
+        ``{'node_parameters': {'plant_simulator': {'command_timeout': 10.0}}}``; the
+        study's own (``RUN_OPTIONS``) win.
     **selection
         The study's own options (e.g. ``laws``), each given to the hook
         (``study_experiments`` or ``prepare``) that takes it.
@@ -209,7 +220,9 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
     options = _split_selection(module, selection)
     os.makedirs(output_dir, exist_ok=True)
     with open_client(cluster, preload=_worker_preload([module])) as client:
-        context = StudyRun(output_dir, bool(through_ros), client, progress, layout)
+        context = StudyRun(output_dir, bool(through_ros), client, progress, layout,
+                           {k: v for k, v in (ros_options or {}).items() if v is not None}
+                           if through_ros else {})
         t0 = time.monotonic()
         prepare = _hook(module, 'prepare')
         if prepare is not None:
@@ -254,8 +267,8 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
         with open(os.path.join(output_dir, 'failures.json'), 'w', encoding='utf-8') as f:
             json.dump([{'name': x.name, 'error': x.error} for x in failures], f, indent=2)
         run = StudyRun(output_dir, context.through_ros, cluster if isinstance(cluster, str)
-                       else 'client', progress, layout, runs=len(experiments),
-                       wall_s=time.monotonic() - t0)
+                       else 'client', progress, layout, context.ros_options,
+                       runs=len(experiments), wall_s=time.monotonic() - t0)
         # Inside the cluster's lifetime: its workers draw the figures.
         if rows:
             try:
@@ -274,7 +287,7 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
 
 
 def run_studies(studies, output_dir, through_ros=True, cluster='local', progress=True,
-                layout='shared', resume=False, on_study=None):
+                layout='shared', resume=False, on_study=None, ros_options=None):
     """
     Run several studies on one cluster, each into ``output_dir/<study>``.
 
@@ -290,7 +303,7 @@ def run_studies(studies, output_dir, through_ros=True, cluster='local', progress
         once.
     output_dir : str
         Receives one folder per study, named as the study.
-    through_ros, cluster, progress, layout, resume
+    through_ros, cluster, progress, layout, resume, ros_options
         As for :func:`run_study` (``resume`` continues each study in its folder).
     on_study : callable(name, StudyResult, seconds), optional
         Called after each study (e.g. to print its summary while the next one runs).
@@ -321,7 +334,8 @@ def run_studies(studies, output_dir, through_ros=True, cluster='local', progress
             t0 = time.monotonic()
             results[name] = run_study(module, os.path.join(output_dir, name),
                                       through_ros=through_ros, cluster=client,
-                                      progress=progress, layout=layout, resume=resume)
+                                      progress=progress, layout=layout, resume=resume,
+                                      ros_options=ros_options)
             if on_study is not None:
                 on_study(name, results[name], time.monotonic() - t0)
     return results
@@ -462,11 +476,12 @@ def study_runner(module_name):
 
     """
     def run(output_dir, through_ros=True, cluster='local', progress=True, layout='shared',
-            resume=False, **selection):
+            resume=False, ros_options=None, **selection):
         import importlib
         return run_study(importlib.import_module(module_name), output_dir,
                          through_ros=through_ros, cluster=cluster, progress=progress,
-                         layout=layout, resume=resume, **selection)
+                         layout=layout, resume=resume, ros_options=ros_options,
+                         **selection)
     run.__doc__ = (f'Run the whole study of ``{module_name}`` (see '
                    ':func:`flexarm_control.experiments.study.run_study`).')
     return run
