@@ -675,7 +675,8 @@ class PlantSimulatorNode(Node):
                 f'realtime: factor {simulated / max(wall, 1e-9):.4f} (simulated/wall), '
                 f'late wake-ups {self._pacer.late}, max lateness '
                 f'{self._pacer.max_lateness_ns * 1e-6:.3f} ms; late commands {late}; '
-                f'zero effort by the watchdog {timed_out}{self._steal_text()}')
+                f'zero effort by the watchdog {timed_out}'
+                f'{self._lateness_causes(self._cpu_wait_ms(), self._steal_ms())}')
 
     def _steal_ms(self):
         """Return the hypervisor's steal since the real-time start, ms (None: not known)."""
@@ -691,14 +692,14 @@ class PlantSimulatorNode(Node):
         now = cpu_wait_seconds(self._stepper_id)
         return None if now is None else (now - self._cpu_wait_start) * 1e3
 
-    def _steal_text(self):
-        # Where a late wake-up's time went: ready but not running (other threads on the
-        # CPU: a higher priority helps) or the host running another guest (nothing helps).
-        wait, steal = self._cpu_wait_ms(), self._steal_ms()
-        text = '' if wait is None else f'; stepping thread waited for a CPU {wait:.0f} ms'
-        if steal is not None:
-            text += f'; hypervisor steal {steal:.0f} ms (all CPUs)'
-        return text
+    @staticmethod
+    def _lateness_causes(wait, steal, separator='; '):
+        # Where late wake-ups' time went (ms, None: not known): ready but not running
+        # (other threads on the CPU: a higher priority helps) or the host running another
+        # guest (nothing helps).
+        parts = ([] if wait is None else [f'stepping thread waited for a CPU {wait:.0f} ms']) \
+            + ([] if steal is None else [f'hypervisor steal {steal:.0f} ms (all CPUs)'])
+        return ''.join(separator + p for p in parts)
 
     # -- diagnostics --------------------------------------------------------------------
     def _counters(self):
@@ -742,8 +743,8 @@ class PlantSimulatorNode(Node):
                 why.append(f'real time not held (factor {rate * self.sample_time:.2f})')
             elif now['late_wakeups'] > before['late_wakeups']:
                 levels.append(WARN)
-                why.append('late wake-ups' + (f' (hypervisor steal {steal:.0f} ms)'
-                                              if steal else ''))
+                causes = self._lateness_causes(wait, steal, separator=', ')
+                why.append('late wake-ups' + (f' ({causes[2:]})' if causes else ''))
         if now['rejected'] > before['rejected']:
             levels.append(WARN)
             why.append(f'{now["rejected"] - before["rejected"]} commands rejected')
