@@ -163,29 +163,34 @@ def test_lockstep_with_a_one_sample_delay_equals_the_plain_loop(tmp_path, layout
     assert not np.allclose(plain.position, run_plain_loop(e).position, rtol=0, atol=1e-9)
 
 
-def test_a_lockstep_run_with_a_zeroed_sample_is_an_error_not_a_result(tmp_path):
-    # A controller stopped (SIGSTOP) for longer than the simulator's command_timeout, as a
-    # starved process is: the simulator gives its joint zero effort for those samples and
-    # goes on (a drive's watchdog), so the run is no longer the plain loop's. That must be
-    # an error naming the joint, not a bag whose numbers pass for the plain loop's.
+def _stopping(process, seconds):
+    """Return an ``on_start`` that SIGSTOPs ``process`` 0.2 s in for ``seconds``, and its log."""
     import signal
     import threading
-    from flexarm_control.experiments import flywheel
-    from flexarm_control.experiments.ros_run import RunError, simulator_summary
-    e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=1.0)
     stopped = []
 
-    def stop_joint1(pids):
-        pid = pids['joint1_controller']
+    def on_start(pids):
+        pid = pids[process]
 
         def pause():
             time.sleep(0.2)
             os.kill(pid, signal.SIGSTOP)
             stopped.append(pid)
-            time.sleep(1.2)  # > 2 timeouts of 0.5 s
+            time.sleep(seconds)
             os.kill(pid, signal.SIGCONT)
         threading.Thread(target=pause, daemon=True).start()
+    return on_start, stopped
 
+
+def test_a_lockstep_run_with_a_zeroed_sample_is_an_error_not_a_result(tmp_path):
+    # A controller stopped (SIGSTOP) for longer than the simulator's command_timeout, as a
+    # starved process is: the simulator gives its joint zero effort for those samples and
+    # goes on (a drive's watchdog), so the run is no longer the plain loop's. That must be
+    # an error naming the joint, not a bag whose numbers pass for the plain loop's.
+    from flexarm_control.experiments import flywheel
+    from flexarm_control.experiments.ros_run import RunError, simulator_summary
+    e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=1.0)
+    stop_joint1, stopped = _stopping('joint1_controller', 1.2)  # > 2 timeouts of 0.5 s
     with pytest.raises(RunError, match=r'zero effort for \d+ sample\(s\) \(joint1: \d+'):
         # The first sample's wait (startup_timeout, 30 s by default) set to the others':
         # the pause misses a sample wherever in the run it falls.
@@ -200,24 +205,10 @@ def test_a_longer_command_timeout_rides_out_the_same_starvation(tmp_path):
     # What the error above advises (--command-timeout): the same 1.2 s stop of a
     # controller, with the simulator waiting 10 s for a command, is waited out, and the
     # run is the plain loop's.
-    import signal
-    import threading
     from flexarm_control.experiments import flywheel
     from flexarm_control.experiments.ros_run import simulator_summary
     e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=1.0)
-    stopped = []
-
-    def stop_joint1(pids):
-        pid = pids['joint1_controller']
-
-        def pause():
-            time.sleep(0.2)
-            os.kill(pid, signal.SIGSTOP)
-            stopped.append(pid)
-            time.sleep(1.2)
-            os.kill(pid, signal.SIGCONT)
-        threading.Thread(target=pause, daemon=True).start()
-
+    stop_joint1, stopped = _stopping('joint1_controller', 1.2)
     bag = run_through_ros(e, str(tmp_path), domain_id=unique_domain_id(), timeout=300,
                           verbose=False, controller_state=False, on_start=stop_joint1,
                           node_parameters={'plant_simulator': {'startup_timeout': 10.0,
