@@ -54,6 +54,40 @@ def _save_result(result, path):
     print(f'metrics written to {path}')
 
 
+def realtime_report(summary, priority=0):
+    """
+    Return the line ``flexarm run --mode realtime`` prints about the run's timing.
+
+    It says how real time was held and, when wake-ups were late, where their time went
+    and what helps: the stepping thread waiting for a CPU (other threads held it:
+    SCHED_FIFO, ``--priority``) or the hypervisor's steal (nothing inside the VM).
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`~flexarm_control.experiments.ros_run.simulator_summary` of the run.
+    priority : int
+        The ``--priority`` it ran with (0: the default scheduler).
+
+    """
+    factor, late = summary.get('realtime_factor'), summary.get('late_wakeups')
+    if factor is None or late is None:
+        return 'real time: the simulator logged no timing summary'
+    samples = max(summary.get('samples', 0), 1)
+    text = (f'real time: factor {factor:.4f}, {late} late wake-ups '
+            f'({100 * late / samples:.2f} % of {samples} samples)')
+    wait, steal = summary.get('cpu_wait_ms'), summary.get('steal_ms')
+    if wait is not None:
+        text += f'; the stepping thread waited {wait:.0f} ms for a CPU'
+    if steal is not None:
+        text += f'; hypervisor steal {steal:.0f} ms'
+    if late and wait is not None and wait > (steal or 0) and not priority:
+        text += ' (other threads held the CPU: --priority 49 runs the nodes under SCHED_FIFO)'
+    elif late and steal is not None and steal >= (wait or 0):
+        text += ' (the VM\'s host ran another guest: nothing inside this machine helps)'
+    return text
+
+
 def _one_line(exc):
     """Return an error as the text a user reads (a path error says what is wrong)."""
     from flexarm_control.user_errors import describe_os_error
@@ -125,6 +159,9 @@ def cmd_run(args):
                                   if args.priority else None,
                                   node_parameters=_simulator_parameters(args))
             print(f'bag: {bag}')
+            if args.mode == 'realtime':
+                from flexarm_control.experiments.ros_run import simulator_summary
+                print(realtime_report(simulator_summary(output), args.priority))
             recording = read_recording(bag)
         result = study.evaluate(experiment, recording)
     except (RunError, BagError, ValueError, OSError) as exc:

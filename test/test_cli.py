@@ -88,3 +88,20 @@ def test_command_timeout_reaches_the_simulator_of_a_ros_run(tmp_path, monkeypatc
         except SystemExit as exc:
             assert exc.code == 2
         assert '--command-timeout' in capsys.readouterr().err
+
+
+def test_the_real_time_report_says_where_late_wake_ups_went_and_what_helps():
+    from flexarm_control.cli import realtime_report
+    run = {'samples': 60001, 'realtime_factor': 1.0, 'late_wakeups': 2832}
+    waited = realtime_report(dict(run, cpu_wait_ms=4955.0, steal_ms=40.0))
+    assert '2832 late wake-ups (4.72 % of 60001 samples)' in waited
+    assert 'waited 4955 ms for a CPU' in waited and '--priority 49' in waited
+    stolen = realtime_report(dict(run, cpu_wait_ms=8.0, steal_ms=1580.0), priority=49)
+    assert 'steal 1580 ms' in stolen and 'nothing inside this machine' in stolen
+    assert '--priority' not in stolen
+    # Already under SCHED_FIFO, still waiting: no advice to do what was done.
+    assert '--priority 49 runs' not in realtime_report(dict(run, cpu_wait_ms=90.0,
+                                                            steal_ms=10.0), priority=49)
+    quiet = realtime_report(dict(run, late_wakeups=0, cpu_wait_ms=5.0, steal_ms=0.0))
+    assert '0 late wake-ups' in quiet and '(' not in quiet.split('samples)')[1]
+    assert 'no timing summary' in realtime_report({'samples': 10})
