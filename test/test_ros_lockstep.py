@@ -163,20 +163,36 @@ def test_lockstep_with_a_one_sample_delay_equals_the_plain_loop(tmp_path, layout
     assert not np.allclose(plain.position, run_plain_loop(e).position, rtol=0, atol=1e-9)
 
 
-def _stopping(process, seconds):
-    """Return an ``on_start`` that SIGSTOPs ``process`` 0.2 s in for ``seconds``, and its log."""
+def _stopping(process, seconds, output_dir):
+    """
+    Return an ``on_start`` that SIGSTOPs ``process`` for ``seconds``, and its log.
+
+    The stop begins once the simulator has logged that it started stepping (a stop during
+    a loaded machine's start-up would delay the run, not starve a sample). The log gets
+    True if the simulator was still stepping when the process was continued.
+    """
     import signal
     import threading
+    log = os.path.join(output_dir, 'logs', 'plant_simulator.log')
     stopped = []
+
+    def simulator_log():
+        try:
+            with open(log) as f:
+                return f.read()
+        except FileNotFoundError:
+            return ''
 
     def on_start(pids):
         pid = pids[process]
 
         def pause():
-            time.sleep(0.2)
+            deadline = time.monotonic() + 120
+            while ': started' not in simulator_log() and time.monotonic() < deadline:
+                time.sleep(0.005)
             os.kill(pid, signal.SIGSTOP)
-            stopped.append(pid)
             time.sleep(seconds)
+            stopped.append('done:' not in simulator_log())
             os.kill(pid, signal.SIGCONT)
         threading.Thread(target=pause, daemon=True).start()
     return on_start, stopped
@@ -190,14 +206,15 @@ def test_a_lockstep_run_with_a_zeroed_sample_is_an_error_not_a_result(tmp_path):
     from flexarm_control.experiments import flywheel
     from flexarm_control.experiments.ros_run import RunError, simulator_summary
     e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=1.0)
-    stop_joint1, stopped = _stopping('joint1_controller', 1.2)  # > 2 timeouts of 0.5 s
+    # > 2 timeouts of 0.5 s, once the simulator steps
+    stop_joint1, stopped = _stopping('joint1_controller', 1.2, str(tmp_path))
     with pytest.raises(RunError, match=r'zero effort for \d+ sample\(s\) \(joint1: \d+'):
         # The first sample's wait (startup_timeout, 30 s by default) set to the others':
         # the pause misses a sample wherever in the run it falls.
         run_through_ros(e, str(tmp_path), domain_id=unique_domain_id(), timeout=300,
                         verbose=False, controller_state=False, on_start=stop_joint1,
                         node_parameters={'plant_simulator': {'startup_timeout': 0.5}})
-    assert stopped
+    assert stopped == [True]  # the stop fell while the simulator stepped
     assert simulator_summary(str(tmp_path))['missed_commands']['joint1'] > 0
 
 
@@ -208,12 +225,12 @@ def test_a_longer_command_timeout_rides_out_the_same_starvation(tmp_path):
     from flexarm_control.experiments import flywheel
     from flexarm_control.experiments.ros_run import simulator_summary
     e = flywheel.make_experiment('pid', 'point_to_point', True, settle_time=1.0)
-    stop_joint1, stopped = _stopping('joint1_controller', 1.2)
+    stop_joint1, stopped = _stopping('joint1_controller', 1.2, str(tmp_path))
     bag = run_through_ros(e, str(tmp_path), domain_id=unique_domain_id(), timeout=300,
                           verbose=False, controller_state=False, on_start=stop_joint1,
                           node_parameters={'plant_simulator': {'startup_timeout': 10.0,
                                                                'command_timeout': 10.0}})
-    assert stopped
+    assert stopped == [True]  # the stop fell while the simulator stepped: it waited
     assert simulator_summary(str(tmp_path))['missed_commands'] == {'joint1': 0, 'joint2': 0}
     ros, plain = read_recording(bag), run_plain_loop(e)
     assert_allclose(ros.position, plain.position, rtol=0, atol=1e-9)
