@@ -1,5 +1,10 @@
 """Wall-clock pacing and bounded latency statistics (no ROS, no timed assertions)."""
 
+import os
+import subprocess
+import sys
+import time
+
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
@@ -27,7 +32,6 @@ def test_pacer_waits_until_its_deadline():
     pacer.start()
     before = pacer.deadline(1)
     assert pacer.wait(1) >= 0
-    import time
     assert time.monotonic_ns() >= before  # never returns early (load only makes it later)
 
 
@@ -63,7 +67,6 @@ def test_configure_realtime_reports_refusals_instead_of_raising():
 
 
 def test_steal_seconds_reads_the_eighth_value_of_the_cpu_line(tmp_path):
-    import os
     stat = tmp_path / 'stat'
     stat.write_text('cpu  10 0 5 900 2 0 1 250 0 0\ncpu0 5 0 2 450 1 0 0 125 0 0\n')
     assert_allclose(steal_seconds(str(stat)), 250 / os.sysconf('SC_CLK_TCK'), rtol=1e-15)
@@ -72,7 +75,7 @@ def test_steal_seconds_reads_the_eighth_value_of_the_cpu_line(tmp_path):
     assert steal_seconds(str(tmp_path / 'missing')) is None
 
 
-@pytest.mark.skipif(not __import__('os').path.exists('/proc/stat'), reason='not Linux')
+@pytest.mark.skipif(not os.path.exists('/proc/stat'), reason='not Linux')
 def test_steal_seconds_of_this_machine_never_decreases():
     first = steal_seconds()
     assert first is not None and first >= 0
@@ -89,15 +92,11 @@ def test_cpu_wait_seconds_reads_the_run_queue_time_of_a_thread(tmp_path):
     assert cpu_wait_seconds(13, proc=str(tmp_path)) is None
 
 
-@pytest.mark.skipif(not __import__('os').path.exists('/proc/thread-self/schedstat'),
+@pytest.mark.skipif(not os.path.exists('/proc/thread-self/schedstat'),
                     reason='the kernel keeps no schedstat')
 def test_cpu_wait_of_a_thread_sharing_its_cpu_with_a_busy_process_grows():
     # This thread and a busy child pinned to one CPU: the kernel makes them take turns,
     # so each waits about half the time. Load elsewhere only makes the wait longer.
-    import os
-    import subprocess
-    import sys
-    import time
     cpu = min(os.sched_getaffinity(0))
     before = os.sched_getaffinity(0)
     child = subprocess.Popen(
@@ -117,4 +116,5 @@ def test_cpu_wait_of_a_thread_sharing_its_cpu_with_a_busy_process_grows():
         os.sched_setaffinity(0, before)
         child.kill()
         child.wait()
+        child.stdout.close()
     assert waited > 0.03

@@ -221,8 +221,7 @@ def run_study(module, output_dir, through_ros=True, cluster='local', progress=Tr
     os.makedirs(output_dir, exist_ok=True)
     with open_client(cluster, preload=_worker_preload([module])) as client:
         context = StudyRun(output_dir, bool(through_ros), client, progress, layout,
-                           {k: v for k, v in (ros_options or {}).items() if v is not None}
-                           if through_ros else {})
+                           dict(ros_options or {}))
         t0 = time.monotonic()
         prepare = _hook(module, 'prepare')
         if prepare is not None:

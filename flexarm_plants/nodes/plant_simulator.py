@@ -671,19 +671,20 @@ class PlantSimulatorNode(Node):
             simulated = (self.k - 1) * self.sample_time
             late = {j: int(v) for j, v in zip(self.joint_names, self.input.late)}
             timed_out = {j: int(v) for j, v in zip(self.joint_names, self.input.timed_out)}
+            causes = self._lateness_causes(self._cpu_wait_ms(), self._steal_ms())
             self.get_logger().info(
                 f'realtime: factor {simulated / max(wall, 1e-9):.4f} (simulated/wall), '
                 f'late wake-ups {self._pacer.late}, max lateness '
                 f'{self._pacer.max_lateness_ns * 1e-6:.3f} ms; late commands {late}; '
                 f'zero effort by the watchdog {timed_out}'
-                f'{self._lateness_causes(self._cpu_wait_ms(), self._steal_ms())}')
+                + ''.join(f'; {cause}' for cause in causes))
 
     def _steal_ms(self):
         """Return the hypervisor's steal since the real-time start, ms (None: not known)."""
-        now = steal_seconds()
-        if now is None or self._steal_start is None:
+        if self._steal_start is None:  # lockstep, or not Linux: no file read
             return None
-        return (now - self._steal_start) * 1e3
+        now = steal_seconds()
+        return None if now is None else (now - self._steal_start) * 1e3
 
     def _cpu_wait_ms(self):
         """Return how long the stepping thread has waited for a CPU since it started, ms."""
@@ -693,13 +694,12 @@ class PlantSimulatorNode(Node):
         return None if now is None else (now - self._cpu_wait_start) * 1e3
 
     @staticmethod
-    def _lateness_causes(wait, steal, separator='; '):
+    def _lateness_causes(wait, steal):
         # Where late wake-ups' time went (ms, None: not known): ready but not running
         # (other threads on the CPU: a higher priority helps) or the host running another
         # guest (nothing helps).
-        parts = ([] if wait is None else [f'stepping thread waited for a CPU {wait:.0f} ms']) \
+        return ([] if wait is None else [f'stepping thread waited for a CPU {wait:.0f} ms']) \
             + ([] if steal is None else [f'hypervisor steal {steal:.0f} ms (all CPUs)'])
-        return ''.join(separator + p for p in parts)
 
     # -- diagnostics --------------------------------------------------------------------
     def _counters(self):
@@ -743,8 +743,8 @@ class PlantSimulatorNode(Node):
                 why.append(f'real time not held (factor {rate * self.sample_time:.2f})')
             elif now['late_wakeups'] > before['late_wakeups']:
                 levels.append(WARN)
-                causes = self._lateness_causes(wait, steal, separator=', ')
-                why.append('late wake-ups' + (f' ({causes[2:]})' if causes else ''))
+                causes = ', '.join(self._lateness_causes(wait, steal))
+                why.append('late wake-ups' + (f' ({causes})' if causes else ''))
         if now['rejected'] > before['rejected']:
             levels.append(WARN)
             why.append(f'{now["rejected"] - before["rejected"]} commands rejected')
