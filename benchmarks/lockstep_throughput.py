@@ -13,14 +13,21 @@ Measured in the same run, on the same machine:
   ``isolated`` (one process per node), ``controllers`` (the two controllers share one),
   ``shared`` (all nodes in one process and executor).
 
-Reports steps/s, the process CPU per step and the ratio to the baseline for each layout.
+Runs ``--rounds`` rounds (default 3), each the ping-pong then every layout, so that a
+layout's ratio is taken against the ping-pong of its own round: on this VM the ping-pong
+moved between 1,600 and 4,800 round trips/s from one minute to the next while the
+layouts moved less, so one ping-pong for the whole run made the ratio follow the window.
+Reports, for each layout, the median over the rounds of its steps/s, of its ratio to its
+round's ping-pong and of the simulator process's CPU per step, and every round's ratio.
 
 Usage: ``python benchmarks/lockstep_throughput.py [--layouts shared isolated]
-[--round-trips 3000] [--json F] [--keep]`` (``--keep``: keep each run's folder)
+[--rounds 3] [--round-trips 3000] [--json F] [--keep]`` (``--keep``: keep each run's
+folder)
 """
 
 import argparse
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -106,39 +113,97 @@ def lockstep(layout, domain_id, keep=False):
         return simulator_summary(out)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--round-trips', type=int, default=3000)
-    parser.add_argument('--layouts', nargs='+', default=list(LAYOUTS), choices=LAYOUTS)
-    add_json_option(parser)
-    add_keep_option(parser)
-    args = parse_args_or_run_peer(parser, '--echo', echo_main)
-    from flexarm_control.experiments.domains import hold_domain_id
-    domain = hold_domain_id()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+def _median(values):
+    return statistics.median(values) if values else None
+
+
+def measure_round(layouts, round_trips, env, domain, keep):
+    """Run the ping-pong, then each layout; return the round's baseline and layout rows."""
     print('baseline: naive rclpy ping-pong across two processes (SingleThreadedExecutor, '
           'spin_once until the answer) ...', flush=True)
-    rate, p50, p99 = baseline(args.round_trips, env)
-    results = {'baseline': {'round_trips_per_s': rate, 'round_trip_p50_ms': p50,
-                            'round_trip_p99_ms': p99, 'round_trips': args.round_trips},
-               'layouts': []}
-    for layout in args.layouts:
+    rate, p50, p99 = baseline(round_trips, env)
+    rows = []
+    for layout in layouts:
         print(f'flexarm: lockstep rig, layout {layout} ...', flush=True)
-        s = lockstep(layout, domain, args.keep)
+        s = lockstep(layout, domain, keep)
         cpu = s.get('cpu_s')
-        results['layouts'].append({
+        rows.append({
             'layout': layout, 'lockstep_steps_per_s': s['samples_per_s'],
             'baseline_round_trips_per_s': rate, 'ratio': s['samples_per_s'] / rate,
             'samples': s['samples'], 'wall_s': s['wall_s'],
             'simulator_process_cpu_us_per_step': (None if cpu is None
                                                   else cpu / s['samples'] * 1e6),
             'recorder': True, 'joints': 2})
+    return {'round_trips_per_s': rate, 'round_trip_p50_ms': p50, 'round_trip_p99_ms': p99,
+            'round_trips': round_trips}, rows
+
+
+def summarize(rounds):
+    """
+    Return the medians over ``rounds`` (a list of (baseline, layout rows)) in the JSON form.
+
+    ``baseline`` and each of ``layouts`` keep the keys of a one-round run, with the median
+    of the rounds as the value (a layout's ``ratio`` is the median of its per-round ratios,
+    each against its own round's ping-pong); ``ratio_per_round`` and
+    ``steps_per_s_per_round`` list every round, and ``rounds`` has each round whole.
+    """
+    baselines = [b for b, _ in rounds]
+    base = {key: _median([b[key] for b in baselines])
+            for key in ('round_trips_per_s', 'round_trip_p50_ms', 'round_trip_p99_ms')}
+    base['round_trips'] = baselines[0]['round_trips']
+    layouts = []
+    for i, first in enumerate(rounds[0][1]):
+        rows = [layout_rows[i] for _, layout_rows in rounds]
+        cpus = [r['simulator_process_cpu_us_per_step'] for r in rows
+                if r['simulator_process_cpu_us_per_step'] is not None]
+        layouts.append({
+            'layout': first['layout'],
+            'lockstep_steps_per_s': _median([r['lockstep_steps_per_s'] for r in rows]),
+            'baseline_round_trips_per_s': _median(
+                [r['baseline_round_trips_per_s'] for r in rows]),
+            'ratio': _median([r['ratio'] for r in rows]),
+            'samples': first['samples'], 'wall_s': _median([r['wall_s'] for r in rows]),
+            'simulator_process_cpu_us_per_step': _median(cpus),
+            'recorder': True, 'joints': first['joints'],
+            'ratio_per_round': [r['ratio'] for r in rows],
+            'steps_per_s_per_round': [r['lockstep_steps_per_s'] for r in rows]})
+    return {'baseline': base, 'layouts': layouts, 'rounds': [
+        {'baseline': b, 'layouts': rows} for b, rows in rounds]}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--round-trips', type=int, default=3000)
+    parser.add_argument('--rounds', type=int, default=3,
+                        help='rounds of ping-pong then every layout (default 3)')
+    parser.add_argument('--layouts', nargs='+', default=list(LAYOUTS), choices=LAYOUTS)
+    add_json_option(parser)
+    add_keep_option(parser)
+    args = parse_args_or_run_peer(parser, '--echo', echo_main)
+    if args.rounds < 1 or args.round_trips < 1:
+        parser.error('--rounds and --round-trips take a whole number of at least 1')
+    from flexarm_control.experiments.domains import hold_domain_id
+    domain = hold_domain_id()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    rounds = []
+    for k in range(args.rounds):
+        rounds.append(measure_round(args.layouts, args.round_trips, env, domain, args.keep))
+        base, rows = rounds[-1]
+        print(f'round {k + 1}/{args.rounds}: ping-pong {base["round_trips_per_s"]:.0f}; '
+              + ', '.join(f'{r["layout"]} {r["lockstep_steps_per_s"]:.0f} '
+                          f'({r["ratio"]:.2f})' for r in rows), flush=True)
+    results = summarize(rounds)
+    base = results['baseline']
     print()
-    print(f'naive ping-pong: {rate:.0f} round trips/s (p50 {p50:.2f} ms, p99 {p99:.2f} ms)')
+    print(f'naive ping-pong, median of {args.rounds} rounds: '
+          f'{base["round_trips_per_s"]:.0f} round trips/s (each round: '
+          + ' / '.join(f'{b["round_trips_per_s"]:.0f}' for b, _ in rounds)
+          + f'; p50 {base["round_trip_p50_ms"]:.2f} ms, p99 {base["round_trip_p99_ms"]:.2f} ms)')
     print()
-    print_table(('layout', 'lockstep steps/s', 'ratio to ping-pong',
-                 'simulator process CPU per step'),
-                ((r['layout'], f"{r['lockstep_steps_per_s']:.0f}", f"{r['ratio']:.2f}",
+    print_table(('layout', 'lockstep steps/s (median)', 'ratio to its round\'s ping-pong '
+                 '(median; each round)', 'simulator process CPU per step (median)'),
+                ((r['layout'], f"{r['lockstep_steps_per_s']:.0f}",
+                  f"{r['ratio']:.2f}; " + ' / '.join(f'{x:.2f}' for x in r['ratio_per_round']),
                   '-' if r['simulator_process_cpu_us_per_step'] is None
                   else f"{r['simulator_process_cpu_us_per_step']:.0f} us")
                  for r in results['layouts']))
