@@ -51,7 +51,8 @@ PLUMBING = frozenset({
     'test_unclosed_bags', 'test_wire_format', 'test_cdr_decode', 'test_ros_lockstep',
     'test_replay', 'test_evaluation_imports', 'test_layers', 'test_user_errors',
     'test_bad_input_properties', 'test_repeated_names_and_dead_peers', 'test_run_outputs',
-    'test_trajectory_action', 'test_cluster', 'test_fleet_evaluation', 'test_run_end'})
+    'test_trajectory_action', 'test_cluster', 'test_fleet_evaluation', 'test_run_end',
+    'test_spin_loop'})
 
 
 def pytest_collection_modifyitems(config, items):

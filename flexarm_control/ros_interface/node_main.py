@@ -9,11 +9,15 @@ controller_manager hosts its controllers.
 
 The executor is rclpy's ``EventsExecutor`` by default (``FLEXARM_EXECUTOR=single`` selects
 the ``SingleThreadedExecutor``): measured in ``docs/performance.md``, it dispatches a
-callback several times faster. It is driven by calls that return within a period, never
-``spin()``: an exception raised from a callback then reaches this loop (``spin()`` of the
-EventsExecutor hung on one, issue 10). The EventsExecutor runs its callbacks in C++ until
-``spin_until_future_complete``'s timeout (a future that never completes): a third less
-CPU per callback than a ``spin_once`` call each; an exception ends the call.
+callback several times faster. It runs its callbacks in C++ inside one
+``spin_until_future_complete`` call (a third less CPU per callback than a ``spin_once``
+call each) until a steady timer of the loop, every ``check_period``, sees a stop request,
+a shutdown or every node finished and completes the call's future. The call has a timeout
+all the same (:data:`EVENTS_CALL_BOUND_S`): without one, the EventsExecutor hung at 100 %
+CPU, deaf to SIGTERM, once a callback raised (issue 10); with one, the exception reaches
+this loop. It is long because each call keeps 24 bytes that are never freed (rclpy 7.1.5,
+measured: one allocated block a call): the loop of before, one call every 50 ms, grew a
+node process by 55 MB a day.
 
 SIGINT and SIGTERM stop the loop (:class:`StopRequest`): the nodes are closed and
 destroyed and the process exits 0, without a traceback, however many signals arrive.
@@ -44,6 +48,7 @@ import tempfile
 import time
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
@@ -140,13 +145,29 @@ class StopRequest:
 _STOP = StopRequest()
 
 
-def _spinner(executor, timeout_sec, check_period):
-    """Return a function running ``executor``'s callbacks for at most about a period."""
-    if isinstance(executor, Executor):
-        # rclpy's Python executors: one callback (or the timeout) per call.
-        return lambda: executor.spin_once(timeout_sec=timeout_sec)
-    never = Future()
-    return lambda: executor.spin_until_future_complete(never, timeout_sec=check_period)
+#: The longest single ``spin_until_future_complete`` call of the EventsExecutor, s. The loop
+#: ends it sooner (its timer completes the call's future); the bound is there because an
+#: unbounded call hangs on a callback's exception, and it is long because each call leaks
+#: a little (the module's docstring).
+EVENTS_CALL_BOUND_S = 60.0
+
+
+class _LoopEnd:
+    """The future that ends the EventsExecutor's call, and what completes it."""
+
+    def __init__(self, should_end):
+        self.future = Future()
+        self._should_end = should_end
+
+    def check(self):
+        """Timer callback: end the call if the loop should end."""
+        if not self.future.done() and self._should_end():
+            self.future.set_result(True)  # its done callback stops the executor's loop
+
+    def end(self):
+        """Context shutdown hook (it may not ask ``context.ok()``: the context is locked)."""
+        if not self.future.done():
+            self.future.set_result(True)
 
 
 def spin_nodes(nodes, executor=None, timeout_sec=0.1, check_period=0.05, stop=None):
@@ -160,24 +181,41 @@ def spin_nodes(nodes, executor=None, timeout_sec=0.1, check_period=0.05, stop=No
     """
     executor = executor or make_executor(context=nodes[0].context)
     context = nodes[0].context
+
+    def should_end():
+        return bool(stop) or not context.ok() or _all_finished(nodes)
+    loop_end = timer = None
+    if not isinstance(executor, Executor):
+        loop_end = _LoopEnd(should_end)
+        # Steady: a node on simulated time may see no /clock before its run starts.
+        timer = nodes[0].create_timer(check_period, loop_end.check,
+                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+        context.on_shutdown(loop_end.end)  # held weakly: loop_end lives until the end
     for node in nodes:
         executor.add_node(node)
-    spin = _spinner(executor, timeout_sec, check_period)
     try:
-        next_check = 0.0
-        while not stop:
-            now = time.monotonic()
-            if now >= next_check:
-                if not context.ok() or _all_finished(nodes):
-                    break
-                next_check = now + check_period
-            spin()
+        if loop_end is not None:
+            while not loop_end.future.done() and not should_end():
+                executor.spin_until_future_complete(
+                    loop_end.future, timeout_sec=EVENTS_CALL_BOUND_S)
+        else:
+            # rclpy's Python executors: one callback (or the timeout) per call.
+            next_check = 0.0
+            while not stop:
+                now = time.monotonic()
+                if now >= next_check:
+                    if not context.ok() or _all_finished(nodes):
+                        break
+                    next_check = now + check_period
+                executor.spin_once(timeout_sec=timeout_sec)
     finally:
         for node in nodes:
             executor.remove_node(node)
         shutdown = getattr(executor, 'shutdown', None)
         if shutdown is not None:
             shutdown()
+        if timer is not None:
+            nodes[0].destroy_timer(timer)
 
 
 def _fatal(name, text):
