@@ -5,10 +5,11 @@ Fast DDS (Jazzy's default middleware, ``rmw_fastrtps_cpp``) reads its XML profil
 file named by ``FASTRTPS_DEFAULT_PROFILES_FILE`` when the process creates its first
 participant. :func:`use_flexarm_profile` points that variable at
 ``fastdds_profile.xml`` (next to this module) before ``rclpy.init``: two reliable-writer
-times that save the event thread's wake-ups of every sample sent to another process (the
-file says which and why; measured in ``docs/performance.md``). It leaves the environment
-alone when the user has a profile file of their own (theirs wins: add the two times to it),
-when another middleware is selected, or when ``FLEXARM_FASTDDS_PROFILE=off``.
+times and no piggybacked heartbeats, which save the event threads' wake-ups of every
+sample sent to another process, the writer's and the readers' (the file says which and
+why; measured in ``docs/performance.md``). It leaves the environment alone when the user
+has a profile file of their own (theirs wins: add the three settings to it), when another
+middleware is selected, or when ``FLEXARM_FASTDDS_PROFILE=off``.
 
 The profile changes only how a writer times its NACK handling and heartbeats; messages,
 QoS and interoperability with other ROS 2 processes are as without it.
