@@ -56,6 +56,18 @@ def test_the_events_loop_keeps_no_memory_per_check(context):
     assert long - short < 0.1 * more, (short, long, more)
 
 
+def _from_another_thread_once_spinning(node, action):
+    """Run ``action`` in a new thread once ``node``'s executor has run a callback."""
+    from rclpy.clock import Clock, ClockType
+    started = []
+
+    def once():
+        if not started:
+            started.append(threading.Thread(target=action))
+            started[0].start()
+    node.create_timer(0.05, once, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 def test_a_stop_request_ends_the_events_loop_within_a_few_periods(context, monkeypatch):
     import rclpy
     monkeypatch.setattr(node_main, 'EVENTS_CALL_BOUND_S', 30.0)
@@ -67,7 +79,7 @@ def test_a_stop_request_ends_the_events_loop_within_a_few_periods(context, monke
         def __bool__(self):
             return self.value
     stop = Flag()
-    threading.Timer(0.3, lambda: setattr(stop, 'value', True)).start()
+    _from_another_thread_once_spinning(node, lambda: setattr(stop, 'value', True))
     t0 = time.monotonic()
     spin_nodes([node], executor=make_executor('events', context=context), stop=stop)
     elapsed = time.monotonic() - t0
@@ -81,7 +93,7 @@ def test_a_shutdown_from_another_thread_ends_the_events_loop(context, monkeypatc
     import rclpy
     monkeypatch.setattr(node_main, 'EVENTS_CALL_BOUND_S', 30.0)
     node = rclpy.create_node('spin_loop_shutdown', context=context)
-    threading.Timer(0.3, context.shutdown).start()
+    _from_another_thread_once_spinning(node, context.shutdown)
     t0 = time.monotonic()
     # The exception is what rclpy's executors raise on it (run_nodes takes it as an end).
     with contextlib.suppress(ExternalShutdownException):
