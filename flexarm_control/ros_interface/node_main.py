@@ -162,12 +162,12 @@ class _LoopEnd:
     def check(self):
         """Timer callback: end the call if the loop should end."""
         if not self.future.done() and self._should_end():
-            self.future.set_result(True)  # its done callback stops the executor's loop
+            self.end()
 
     def end(self):
         """Context shutdown hook (it may not ask ``context.ok()``: the context is locked)."""
         if not self.future.done():
-            self.future.set_result(True)
+            self.future.set_result(True)  # its done callback stops the executor's loop
 
 
 def spin_nodes(nodes, executor=None, timeout_sec=0.1, check_period=0.05, stop=None):
@@ -204,7 +204,7 @@ def spin_nodes(nodes, executor=None, timeout_sec=0.1, check_period=0.05, stop=No
             while not stop:
                 now = time.monotonic()
                 if now >= next_check:
-                    if not context.ok() or _all_finished(nodes):
+                    if should_end():
                         break
                     next_check = now + check_period
                 executor.spin_once(timeout_sec=timeout_sec)

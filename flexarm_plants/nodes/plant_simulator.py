@@ -681,17 +681,20 @@ class PlantSimulatorNode(Node):
 
     def _steal_ms(self):
         """Return the hypervisor's steal since the real-time start, ms (None: not known)."""
-        if self._steal_start is None:  # lockstep, or not Linux: no file read
-            return None
-        now = steal_seconds()
-        return None if now is None else (now - self._steal_start) * 1e3
+        return self._ms_since(self._steal_start, steal_seconds)
 
     def _cpu_wait_ms(self):
         """Return how long the stepping thread has waited for a CPU since it started, ms."""
-        if self._cpu_wait_start is None:
+        return self._ms_since(self._cpu_wait_start,
+                              lambda: cpu_wait_seconds(self._stepper_id))
+
+    @staticmethod
+    def _ms_since(start, read_seconds):
+        # None before the real-time start (lockstep: no file is read) or where not known.
+        if start is None:
             return None
-        now = cpu_wait_seconds(self._stepper_id)
-        return None if now is None else (now - self._cpu_wait_start) * 1e3
+        now = read_seconds()
+        return None if now is None else (now - start) * 1e3
 
     @staticmethod
     def _lateness_causes(wait, steal):
